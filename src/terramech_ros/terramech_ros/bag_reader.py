@@ -13,8 +13,11 @@ pipeline as typed arrays:
   "wheel_measurements") -> :class:`MeasurementRows` (low rate: rosbags' deserialiser).
 
 rosbag2 CDR (little endian) is decoded directly from the bytes, vectorised over messages that share
-one layout (same frame ids and joint names): rosbags' generic deserialiser costs ~15 us a message,
-which would dominate replay. ROS 1 bags and anything unusual go through rosbags' deserialiser.
+one layout (same size, frame ids, joint names and array lengths): rosbags' generic deserialiser
+costs ~15 us a message, which would dominate replay. ROS 1 bags and anything unusual go through
+rosbags' deserialiser. Indexed MCAP files are read chunk by chunk without a Python step per message:
+the chunk's MessageIndex records locate the messages (chunks without a usable index are walked
+record by record), and the messages stay in the decompressed chunk buffers until decoded.
 
 Problems are reported, not fatal where the rest can still be read: a missing topic, an unknown type
 on an input topic or an undecodable message gives a warning naming it; a truncated or corrupt bag
@@ -41,7 +44,6 @@ MEASUREMENT_TYPES = ("terramech_msgs/msg/WheelMeasurement",)
 ROLE_TYPES = {"joint_states": JOINT_TYPES, "odom": ODOM_TYPES, "imu": IMU_TYPES,
               "wheel_measurements": MEASUREMENT_TYPES}
 
-_HDR = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
 
 
@@ -151,6 +153,75 @@ Sample = JointStateSample | OdometrySample | ImuSample | WheelMeasurementSample
 
 
 # ------------------------------------------------------------------------------------------------
+# raw message batches: where each message's bytes are, not one Python object a message
+# ------------------------------------------------------------------------------------------------
+def _windows(buf: np.ndarray, size: int) -> np.ndarray:
+    """Overlapping view of ``buf`` as ``size``-byte items, item ``i`` = bytes ``i .. i + size``: a fancy
+    index copies each item with one memcpy (a 2-D uint8 view copies byte by byte, 2-4x slower)."""
+    return np.ndarray((max(buf.size - size + 1, 0),), dtype=f"V{size}", buffer=buf, strides=(1,))
+
+
+@dataclass
+class _Batch:
+    """Messages in arrival order: connection id, log time and where the raw bytes are (buffer id,
+    offset, length); ``bufs`` maps buffer ids to uint8 arrays (decompressed MCAP chunks or joined raws)."""
+
+    cids: np.ndarray
+    ts: np.ndarray
+    src: np.ndarray
+    offs: np.ndarray
+    lens: np.ndarray
+    bufs: dict[int, np.ndarray]
+
+    @property
+    def size(self) -> int:
+        return int(self.ts.size)
+
+    @classmethod
+    def from_raws(cls, cids: list[int], ts: list[int], raws: list[Any], buf_id: int) -> _Batch:
+        """A batch of separately read messages (rosbags' reader), joined into one buffer."""
+        lens = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
+        offs = np.zeros(lens.size, dtype=np.int64)
+        np.cumsum(lens[:-1], out=offs[1:])
+        return cls(np.array(cids, dtype=np.int64), np.array(ts, dtype=np.int64),
+                   np.full(lens.size, buf_id, dtype=np.int64), offs, lens,
+                   {buf_id: np.frombuffer(b"".join(raws), dtype=np.uint8)})
+
+    @classmethod
+    def join(cls, parts: Sequence[_Batch]) -> _Batch:
+        if len(parts) == 1:
+            return parts[0]
+        bufs: dict[int, np.ndarray] = {}
+        for p in parts:
+            bufs.update(p.bufs)
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("cids", "ts", "src", "offs", "lens")),
+                   bufs)
+
+    def take(self, sel: Any) -> _Batch:
+        """The messages ``sel`` (index array or slice), sharing the buffers."""
+        return _Batch(self.cids[sel], self.ts[sel], self.src[sel], self.offs[sel], self.lens[sel], self.bufs)
+
+    def raw(self, i: int) -> bytes:
+        o = int(self.offs[i])
+        return self.bufs[int(self.src[i])][o:o + int(self.lens[i])].tobytes()
+
+    def rows(self, idx: np.ndarray, start: int, width: int) -> np.ndarray:
+        """(m, width) uint8: bytes ``start .. start + width`` of the messages ``idx`` (a memcpy each)."""
+        offs, src = self.offs[idx] + start, self.src[idx]
+        cuts = np.flatnonzero(src[1:] != src[:-1]) + 1
+        if idx.size and cuts.size <= 8:  # a few runs from one buffer each (a topic's chunks follow in time)
+            ends = [0, *cuts.tolist(), idx.size]
+            parts = [_windows(self.bufs[int(src[a])], width)[offs[a:b]] for a, b in zip(ends[:-1], ends[1:])]
+            out = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        else:
+            out = np.empty(idx.size, dtype=f"V{width}")
+            for s in np.unique(src).tolist():
+                m = src == s
+                out[m] = _windows(self.bufs[s], width)[offs[m]]
+        return out.view(np.uint8).reshape(idx.size, width)
+
+
+# ------------------------------------------------------------------------------------------------
 # CDR (little endian) layouts
 # ------------------------------------------------------------------------------------------------
 def _align(pos: int, a: int) -> int:
@@ -168,13 +239,13 @@ def _string_end(raw: Any, pos: int) -> tuple[int, str]:
 @dataclass(frozen=True)
 class _JointLayout:
     size: int
-    prefix: bytes           # bytes 12 .. end of the name list (frame id and names)
+    key: tuple[tuple[int, bytes], ...]  # (offset, bytes): endianness, frame id and names, the 3 array lengths
     names: tuple[str, ...]
     offsets: tuple[int, int, int]  # byte offsets of position, velocity, effort doubles
     counts: tuple[int, int, int]
 
 
-def _joint_layout(raw: Any) -> _JointLayout:
+def _joint_layout(raw: bytes) -> _JointLayout:
     pos, _frame = _string_end(raw, 12)
     pos = _align(pos, 4)
     (count,) = _U32.unpack_from(raw, pos)
@@ -185,11 +256,12 @@ def _joint_layout(raw: Any) -> _JointLayout:
     for _ in range(count):
         pos, nm = _string_end(raw, pos)
         names.append(nm)
-    names_end = pos
+    key = [(1, raw[1:2]), (12, raw[12:pos])]
     offs, cnts = [], []
     for _ in range(3):
         pos = _align(pos, 4)
         (k,) = _U32.unpack_from(raw, pos)
+        key.append((pos, raw[pos:pos + 4]))
         pos += 4
         if k:
             pos = _align(pos, 8)
@@ -198,104 +270,185 @@ def _joint_layout(raw: Any) -> _JointLayout:
         pos += 8 * k
         if pos > len(raw):
             raise ValueError("joint state arrays run past the end of the message")
-    return _JointLayout(len(raw), bytes(raw[12:names_end]), tuple(names), tuple(offs), tuple(cnts))  # type: ignore[arg-type]
+    return _JointLayout(len(raw), tuple(key), tuple(names), tuple(offs), tuple(cnts))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
 class _FixedLayout:
     size: int
-    prefix: bytes
+    key: tuple[tuple[int, bytes], ...]  # (offset, bytes): endianness, the strings (frame ids) from byte 12
     base: int  # offset of the first double after the strings
 
 
-def _fixed_layout(raw: Any, n_strings: int) -> _FixedLayout:
+def _fixed_layout(raw: bytes, n_strings: int) -> _FixedLayout:
     pos = 12
     for _ in range(n_strings):
         pos, _s = _string_end(raw, pos)
-    return _FixedLayout(len(raw), bytes(raw[12:pos]), _align(pos, 8))
+    return _FixedLayout(len(raw), ((1, raw[1:2]), (12, raw[12:pos])), _align(pos, 8))
 
 
 # doubles (index of float64 after ``base``) of the fields we need
 _ODOM_TWIST = 7 + 36          # pose (position 3 + orientation 4 + covariance 36) then twist.linear
 _TWIST_STAMPED = 0
 _IMU_ORIENT, _IMU_OCOV, _IMU_ACC = 0, 4, 4 + 9 + 3 + 9
+_LAYOUT_ERRORS = (ValueError, struct.error, UnicodeDecodeError)
 
 
-def _group_rows(raws: list[Any], idx: list[int], size: int) -> np.ndarray:
-    buf = b"".join([raws[i] for i in idx])
-    return np.frombuffer(buf, dtype=np.uint8).reshape(len(idx), size)
+def _column(rows: np.ndarray, off: int, dtype: str, shape: tuple[int, ...] = ()) -> np.ndarray:
+    """(m, *shape) copy of the ``dtype`` values at byte ``off`` of each row of the (m, w) uint8 ``rows``
+    (any row stride): a structured view reads them in place, whatever their alignment."""
+    dt = np.dtype({"names": ["v"], "formats": [(dtype, shape)], "offsets": [off], "itemsize": rows.shape[1]})
+    return np.array(rows.view(dt)[:, 0]["v"])
 
 
 def _f64(rows: np.ndarray, off: int, count: int) -> np.ndarray:
-    return np.ascontiguousarray(rows[:, off:off + 8 * count]).view("<f8").reshape(rows.shape[0], count)
+    return _column(rows, off, "<f8", (count,))
 
 
 def _stamps(rows: np.ndarray) -> np.ndarray:
-    sec = np.ascontiguousarray(rows[:, 4:8]).view("<i4").reshape(-1).astype(np.int64)
-    nsec = np.ascontiguousarray(rows[:, 8:12]).view("<u4").reshape(-1).astype(np.int64)
-    return sec * 1_000_000_000 + nsec
+    return _column(rows, 4, "<i4").astype(np.int64) * 1_000_000_000 + _column(rows, 8, "<u4").astype(np.int64)
+
+
+def _key_plan(key: Sequence[tuple[int, bytes]]) -> tuple[np.ndarray, np.ndarray]:
+    """Expected bytes and mask (0xff on the key's bytes) over a message's first bytes, up to the key's
+    end and at least to 12 (encapsulation header and stamp)."""
+    end = max(12, *(a + len(b) for a, b in key))
+    want, mask = np.zeros(end, dtype=np.uint8), np.zeros(end, dtype=np.uint8)
+    for a, b in key:
+        want[a:a + len(b)] = np.frombuffer(b, dtype=np.uint8)
+        mask[a:a + len(b)] = 0xFF
+    return want, mask
+
+
+def _key_fits(head: np.ndarray, want: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(m,) whether the messages' first bytes ``head`` hold the key (see :func:`_key_plan`)."""
+    w = want.size // 8 * 8  # whole 8-byte words compared as uint64 (8x fewer operations), then the tail
+    fit = (((head[:, :w].view("<u8") ^ want[:w].view("<u8")) & mask[:w].view("<u8")) == 0).all(axis=1)
+    if w < want.size:
+        fit &= (((head[:, w:want.size] ^ want[w:]) & mask[w:]) == 0).all(axis=1)
+    return fit
+
+
+def _split_by_rows(idx: np.ndarray, words: np.ndarray) -> list[np.ndarray]:
+    """``idx`` split into runs of equal ``words`` rows (order kept inside each part)."""
+    if idx.size == 1:
+        return [idx]
+    _u, inv = np.unique(words, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    order = np.argsort(inv, kind="stable")
+    return np.split(idx[order], np.flatnonzero(np.diff(inv[order])) + 1)
 
 
 class _Decoder:
-    """Per-topic fast decoder with a layout cache; falls back to rosbags' deserialiser."""
+    """Per-topic fast decoder: messages sharing a layout (size, frame ids, joint names, array lengths)
+    are decoded together with vectorised reads; anything else falls back to rosbags' deserialiser."""
 
     def __init__(self, role: str, msgtype: str, deserialize, cdr: bool) -> None:
         self.role = role
         self.msgtype = msgtype
         self.deserialize = deserialize
         self.cdr = cdr
-        self.layouts: list[Any] = []
 
-    def _match(self, raw: Any) -> int:
-        n = len(raw)
-        for i, lay in enumerate(self.layouts):
-            if lay.size == n and raw[12:12 + len(lay.prefix)] == lay.prefix:
-                return i
+    def _layout(self, raw: bytes) -> _JointLayout | _FixedLayout:
+        """The layout of ``raw``; ValueError (or struct.error) when it has none this decoder knows."""
         if self.role == "joint_states":
-            lay = _joint_layout(raw)
-        elif self.msgtype == "nav_msgs/msg/Odometry":
-            lay = _fixed_layout(raw, 2)
-        else:
-            lay = _fixed_layout(raw, 1)
-        need = {"odom": (_ODOM_TWIST + 6) if self.msgtype == "nav_msgs/msg/Odometry" else 6,
-                "imu": _IMU_ACC + 3}.get(self.role, 0)
-        if self.role != "joint_states" and lay.base + 8 * need > n:
-            raise ValueError(f"{self.msgtype} message of {n} bytes is too short")
-        if len(self.layouts) > 64:
-            self.layouts.clear()
-        self.layouts.append(lay)
-        return len(self.layouts) - 1
+            return _joint_layout(raw)
+        odom = self.msgtype == "nav_msgs/msg/Odometry"
+        lay = _fixed_layout(raw, 2 if odom else 1)
+        need = {"odom": (_ODOM_TWIST + 6) if odom else 6, "imu": _IMU_ACC + 3}.get(self.role, 0)
+        if lay.base + 8 * need > len(raw):
+            raise ValueError(f"{self.msgtype} message of {len(raw)} bytes is too short")
+        return lay
 
-    def decode(self, raws: list[Any], seq: np.ndarray, recv: np.ndarray, bad: list[tuple[int, str]]) -> Any:
-        """Decode a list of raw messages of this topic; undecodable ones are appended to ``bad``."""
-        if self.role == "wheel_measurements":
-            return self._measurements(raws, seq, recv, bad)
-        groups: dict[int, list[int]] = {}
-        slow: list[int] = []
-        for i, raw in enumerate(raws):
-            if not self.cdr or len(raw) < 12 or raw[1] != 1:  # ROS 1 or big-endian CDR
-                slow.append(i)
+    def _span(self, lay: _JointLayout | _FixedLayout) -> tuple[int, int]:
+        """Byte range of the doubles decoded from a message of this layout."""
+        if isinstance(lay, _JointLayout):
+            (_po, vo, eo), (_pc, _vc, ec) = lay.offsets, lay.counts
+            return vo, eo + 8 * ec  # velocity .. effort
+        if self.role == "odom":
+            first = _ODOM_TWIST if self.msgtype == "nav_msgs/msg/Odometry" else _TWIST_STAMPED
+            return lay.base + 8 * first, lay.base + 8 * (first + 6)  # twist linear, angular
+        return lay.base, lay.base + 8 * (_IMU_ACC + 3)  # orientation .. linear acceleration
+
+    def _read(self, msgs: _Batch, rem: np.ndarray, lay: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                      np.ndarray]:
+        """Which of the messages ``rem`` fit ``lay`` (their key bytes equal its key); the stamps and the
+        bytes ``_span(lay)`` of those that fit; the key bytes of the others (for :func:`_split_by_rows`).
+        The doubles are read with the first bytes when the two ranges are nearly adjacent (one row copy)."""
+        want, mask = _key_plan(lay.key)
+        f0, f1 = self._span(lay)
+        one = f0 <= want.size + 64  # a gap of up to 64 bytes costs less than a second row copy
+        head = msgs.rows(rem, 0, max(want.size, f1) if one else want.size)
+        fit = _key_fits(head, want, mask)
+        every = fit.all()
+        others = np.zeros((0, want.size), dtype=np.uint8) if every else head[~fit, :want.size] & mask
+        if not every:
+            head = head[fit]
+        data = head[:, f0:f1] if one else msgs.rows(rem if every else rem[fit], f0, f1 - f0)
+        return fit, _stamps(head), data, others
+
+    def _groups(self, msgs: _Batch, idx: np.ndarray) -> tuple[list[tuple[Any, ...]], list[tuple[int, str]],
+                                                             list[int]]:
+        """Messages ``idx`` grouped by layout: (layout, indices, stamps, bytes ``_span(layout)``) in order
+        of first message; the ones without a layout ((index, error), in message order) and the
+        big-endian ones (for rosbags' deserialiser).
+
+        A layout is parsed from the first of a same-size group; all of the group are compared with its
+        key bytes at once; the rest are split by their bytes at the key's positions (equal keys stay
+        together) and handled the same way."""
+        groups: list[tuple[Any, ...]] = []
+        errors: list[tuple[int, str]] = []
+        other: list[int] = []
+        lens = msgs.lens[idx]
+        order = np.argsort(lens, kind="stable")
+        todo = np.split(idx[order], np.flatnonzero(np.diff(lens[order])) + 1) if idx.size else []
+        while todo:
+            rem = todo.pop()
+            first = int(rem[0])
+            raw = msgs.raw(first)
+            lay = None
+            if raw[1] != 1:  # byte 1 of the encapsulation header: 1 = little-endian CDR
+                other.append(first)
+            else:
+                try:
+                    lay = self._layout(raw)
+                except _LAYOUT_ERRORS as exc:
+                    errors.append((first, f"{exc}"))
+            if lay is None:
+                if rem.size > 1:
+                    todo.append(rem[1:])
                 continue
-            try:
-                groups.setdefault(self._match(raw), []).append(i)
-            except (ValueError, struct.error, UnicodeDecodeError) as exc:
-                bad.append((int(seq[i]), f"{exc}"))
-        if self.role == "joint_states":
-            return self._joints(raws, seq, recv, groups, slow, bad)
-        return self._fixed(raws, seq, recv, groups, slow, bad)
+            fit, stamps, data, others = self._read(msgs, rem, lay)
+            if others.shape[0]:
+                groups.append((lay, rem[fit], stamps, data))
+                todo.extend(_split_by_rows(rem[~fit], others))
+            else:
+                groups.append((lay, rem, stamps, data))
+        groups.sort(key=lambda g: int(g[1][0]))
+        errors.sort()
+        return groups, errors, other
 
-    def _joints(self, raws, seq, recv, groups, slow, bad) -> list[JointRows]:
+    def decode(self, msgs: _Batch, seq: np.ndarray, recv: np.ndarray, bad: list[tuple[int, str]]) -> Any:
+        """Decode the messages of this topic; undecodable ones are appended to ``bad`` (seq, reason)."""
+        if self.role == "wheel_measurements":
+            return self._measurements(msgs, seq, recv, bad)
+        every = np.arange(msgs.size, dtype=np.int64)
+        fast = msgs.lens >= 12 if self.cdr else np.zeros(msgs.size, dtype=bool)  # not CDR: ROS 1
+        groups, errors, other = self._groups(msgs, every[fast])
+        bad.extend((int(seq[i]), e) for i, e in errors)
+        slow = sorted(every[~fast].tolist() + other)
+        if self.role == "joint_states":
+            return self._joints(msgs, seq, recv, groups, slow, bad)
+        return self._fixed(msgs, seq, recv, groups, slow, bad)
+
+    def _joints(self, msgs, seq, recv, groups, slow, bad) -> list[JointRows]:
         out = []
-        for li, idx in groups.items():
-            lay = self.layouts[li]
-            rows = _group_rows(raws, idx, lay.size)
-            sel = np.array(idx)
+        for lay, g, stamps, data in groups:
             (_po, vo, eo), (_pc, vc, ec) = lay.offsets, lay.counts
-            out.append(JointRows(lay.names, seq[sel], _stamps(rows), recv[sel], _f64(rows, vo, vc),
-                                 _f64(rows, eo, ec)))
+            out.append(JointRows(lay.names, seq[g], stamps, recv[g], _f64(data, 0, vc), _f64(data, eo - vo, ec)))
         for i in slow:
             try:
-                m = self.deserialize(raws[i], self.msgtype)
+                m = self.deserialize(msgs.raw(i), self.msgtype)
                 st = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
                 out.append(JointRows(tuple(m.name), seq[i:i + 1], np.array([st]), recv[i:i + 1],
                                      np.asarray(m.velocity, dtype=float).reshape(1, -1),
@@ -304,11 +457,11 @@ class _Decoder:
                 bad.append((int(seq[i]), f"{type(exc).__name__}: {exc}"))
         return out
 
-    def _measurements(self, raws, seq, recv, bad) -> MeasurementRows | None:
+    def _measurements(self, msgs, seq, recv, bad) -> MeasurementRows | None:
         keep, st, wheel, z, w = [], [], [], [], []
-        for i, raw in enumerate(raws):
+        for i in range(msgs.size):
             try:
-                m = self.deserialize(raw, self.msgtype)
+                m = self.deserialize(msgs.raw(i), self.msgtype)
                 t = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
                 row = (str(m.wheel), float(m.sinkage_m), float(m.load_n))
             except Exception as exc:  # noqa: BLE001 - any deserialisation failure: skip the message
@@ -325,28 +478,27 @@ class _Decoder:
         return MeasurementRows(seq[sel], np.array(st, dtype=np.int64), recv[sel], tuple(wheel),
                                np.array(z, dtype=float), np.array(w, dtype=float))
 
-    def _fixed(self, raws, seq, recv, groups, slow, bad) -> OdomRows | ImuRows | None:
+    def _fixed_values(self, data: np.ndarray) -> np.ndarray:
+        """(m, 3) vx, vy, wz (odometry) or (m, 7) quaternion + acceleration (IMU) from the bytes of
+        ``_span(layout)``."""
+        if self.role == "odom":
+            d = _f64(data, 0, 6)
+            return np.column_stack([d[:, 0], d[:, 1], d[:, 5]])
+        d = _f64(data, 0, _IMU_ACC + 3)
+        q = d[:, _IMU_ORIENT:_IMU_ORIENT + 4].copy()
+        q[d[:, _IMU_OCOV] == -1.0] = np.nan  # REP-145: orientation not provided
+        return np.column_stack([q, d[:, _IMU_ACC:_IMU_ACC + 3]])
+
+    def _fixed(self, msgs, seq, recv, groups, slow, bad) -> OdomRows | ImuRows | None:
         parts_seq, parts_st, parts_recv, parts_val = [], [], [], []
-        for li, idx in groups.items():
-            lay = self.layouts[li]
-            rows = _group_rows(raws, idx, lay.size)
-            sel = np.array(idx)
-            if self.role == "odom":
-                first = _ODOM_TWIST if self.msgtype == "nav_msgs/msg/Odometry" else _TWIST_STAMPED
-                d = _f64(rows, lay.base + 8 * first, 6)
-                val = np.column_stack([d[:, 0], d[:, 1], d[:, 5]])
-            else:
-                d = _f64(rows, lay.base, _IMU_ACC + 3)
-                q = d[:, 0:4].copy()
-                q[d[:, _IMU_OCOV] == -1.0] = np.nan  # REP-145: orientation not provided
-                val = np.column_stack([q, d[:, _IMU_ACC:_IMU_ACC + 3]])
-            parts_seq.append(seq[sel])
-            parts_st.append(_stamps(rows))
-            parts_recv.append(recv[sel])
-            parts_val.append(val)
+        for _lay, g, stamps, data in groups:
+            parts_seq.append(seq[g])
+            parts_st.append(stamps)
+            parts_recv.append(recv[g])
+            parts_val.append(self._fixed_values(data))
         for i in slow:
             try:
-                m = self.deserialize(raws[i], self.msgtype)
+                m = self.deserialize(msgs.raw(i), self.msgtype)
                 st = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
                 if self.role == "odom":
                     tw = m.twist.twist if hasattr(m.twist, "twist") else m.twist
@@ -364,12 +516,15 @@ class _Decoder:
                 bad.append((int(seq[i]), f"{type(exc).__name__}: {exc}"))
         if not parts_seq:
             return None
-        s = np.concatenate(parts_seq)
-        order = np.argsort(s, kind="stable")
-        st = np.concatenate(parts_st)[order]
-        rv = np.concatenate(parts_recv)[order]
-        v = np.concatenate(parts_val)[order]
-        s = s[order]
+        if len(parts_seq) == 1:  # one layout, nothing odd: already in arrival order
+            s, st, rv, v = parts_seq[0], parts_st[0], parts_recv[0], parts_val[0]
+        else:
+            s = np.concatenate(parts_seq)
+            order = np.argsort(s, kind="stable")
+            st = np.concatenate(parts_st)[order]
+            rv = np.concatenate(parts_recv)[order]
+            v = np.concatenate(parts_val)[order]
+            s = s[order]
         if self.role == "odom":
             return OdomRows(s, st, rv, v[:, 0].copy(), v[:, 1].copy(), v[:, 2].copy())
         return ImuRows(s, st, rv, v[:, 0:4].copy(), v[:, 4:7].copy())
@@ -382,9 +537,9 @@ _Q = struct.Struct("<Q")
 _HIQ = struct.Struct("<HIQ")
 
 
-def fast_mcap_source(rd: Any, connections: Sequence[Any]) -> Iterator[tuple[np.ndarray, np.ndarray, list]] | None:
-    """Batches (connection ids, log times, raws) in log-time order from an indexed rosbag2 MCAP opened
-    by AnyReader, reading chunks directly; None when the bag is not such a file (AnyReader is used).
+def fast_mcap_source(rd: Any, connections: Sequence[Any]) -> Iterator[_Batch] | None:
+    """Batches of messages in log-time order from an indexed rosbag2 MCAP opened by AnyReader,
+    reading chunks directly; None when the bag is not such a file (AnyReader is used).
 
     Order: like rosbags' reader, messages are merged across chunks by log time; a chunk is loaded when
     the merge reaches its start time (bounded memory); ties keep chunk then file order."""
@@ -408,63 +563,102 @@ def fast_mcap_source(rd: Any, connections: Sequence[Any]) -> Iterator[tuple[np.n
     return _fast_iter(st, cmap)
 
 
-def _fast_iter(st: Any, cmap: dict[int, int]) -> Iterator[tuple[np.ndarray, np.ndarray, list]]:
+def _walk_records(buf: bytes, cmap: dict[int, int]) -> tuple[np.ndarray, ...]:
+    """(log times, connection ids, data offsets, data lengths) of the wanted messages of a decompressed
+    chunk, in file order, by walking its records (chunks without a usable message index)."""
+    ts, cs, offs, lens = [], [], [], []
+    pos, n = 0, len(buf)
+    unpack_q, unpack_hiq = _Q.unpack_from, _HIQ.unpack_from
+    while pos + 9 <= n:
+        op = buf[pos]
+        (ln,) = unpack_q(buf, pos + 1)
+        if op == 0x05:
+            cid, _sq, t = unpack_hiq(buf, pos + 9)
+            c = cmap.get(cid)
+            if c is not None:
+                ts.append(t)
+                cs.append(c)
+                offs.append(pos + 31)
+                lens.append(ln - 22)
+        pos += 9 + ln
+    return tuple(np.array(a, dtype=np.int64) for a in (ts, cs, offs, lens))
+
+
+def _indexed_records(bio: Any, ch: Any, buf: np.ndarray, cmap: dict[int, int]) -> tuple[np.ndarray, ...] | None:
+    """What :func:`_walk_records` gives, from the chunk's MessageIndex records (opcode 0x07: channel id,
+    then (log time, record offset in the uncompressed chunk) pairs, MCAP spec), checked against the
+    message records they point at; None when the chunk has no index or the index does not fit."""
+    if not ch.message_index_offsets:
+        return None
+    start = ch.chunk_start_offset + ch.chunk_length
+    bio.seek(start)
+    block = bio.read(ch.message_index_length)
+    rec_offs, chans = [], []
+    for sc, at in ch.message_index_offsets.items():
+        if sc not in cmap:
+            continue
+        p = at - start
+        if p < 0 or p + 15 > len(block) or block[p] != 0x07:
+            return None
+        sc2, nbytes = struct.unpack_from("<HI", block, p + 9)
+        if sc2 != sc or nbytes % 16 or p + 15 + nbytes > len(block):
+            return None
+        rec_offs.append(np.frombuffer(block, dtype="<u8", count=nbytes // 8, offset=p + 15)[1::2])
+        chans.append(np.full(nbytes // 16, sc, dtype=np.int64))
+    if not rec_offs:
+        return tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
+    o = np.concatenate(rec_offs)
+    if o.size and int(o.max()) + 31 > buf.size:
+        return None
+    o = o.astype(np.int64)
+    order = np.argsort(o, kind="stable")
+    o, chan = o[order], np.concatenate(chans)[order]
+    # Message record: opcode 0x05, uint64 length, uint16 channel id, uint32 sequence, uint64 log time, ...
+    hdr = _windows(buf, 23)[o].view(np.uint8).reshape(o.size, 23)
+    ln = _column(hdr, 1, "<u8")
+    ok = (hdr[:, 0] == 0x05) & (ln >= 22) & (ln <= buf.size) & (_column(hdr, 9, "<u2") == chan)
+    ln = ln.astype(np.int64)
+    if not ok.all() or (o + 9 + ln > buf.size).any() or (o[1:] < o[:-1] + 9 + ln[:-1]).any():  # no overlaps
+        return None
+    lut = np.zeros(max(cmap) + 1, dtype=np.int64)
+    lut[list(cmap)] = list(cmap.values())
+    return _column(hdr, 15, "<u8").astype(np.int64), lut[chan], o + 31, ln - 22
+
+
+def _fast_iter(st: Any, cmap: dict[int, int]) -> Iterator[_Batch]:
     from rosbags.rosbag2.storage_mcap import decompress
 
-    chunks = sorted((c for c in st.chunks if any(c.channel_count.get(cid, 0) for cid in cmap)),
+    chunks = sorted((c for c in st.chunks if not c.message_index_offsets or any(c.channel_count.get(cid, 0)
+                                                                                for cid in cmap)),
                     key=lambda c: (c.message_start_time, c.chunk_start_offset))
-    pool: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]] = []
+    empty = np.zeros(0, dtype=np.int64)
+    pool = _Batch(empty, empty, empty, empty, empty, {})  # read, not yet emitted; chunk then file order
     bio = st.bio
     for k, ch in enumerate(chunks):
         bio.seek(ch.chunk_start_offset + 9 + 24)
         (crc,) = struct.unpack("<I", bio.read(4))
         bio.seek(ch.chunk_start_offset + 9 + 40 + len(ch.compression))
-        buf = decompress(bio.read(ch.compressed_size), ch.compression, ch.uncompressed_size, crc)
-        ts, cs, offs, lens = [], [], [], []
-        pos, n = 0, len(buf)
-        unpack_q, unpack_hiq = _Q.unpack_from, _HIQ.unpack_from
-        while pos + 9 <= n:
-            op = buf[pos]
-            (ln,) = unpack_q(buf, pos + 1)
-            if op == 0x05:
-                cid, _sq, t = unpack_hiq(buf, pos + 9)
-                c = cmap.get(cid)
-                if c is not None:
-                    ts.append(t)
-                    cs.append(c)
-                    offs.append(pos + 31)
-                    lens.append(ln - 22)
-            pos += 9 + ln
-        if ts:
-            pool.append((np.array(ts, dtype=np.int64), np.array(cs, dtype=np.int64), np.array(offs, dtype=np.int64),
-                         np.array(lens, dtype=np.int64), memoryview(buf)))
+        raw = decompress(bio.read(ch.compressed_size), ch.compression, ch.uncompressed_size, crc)
+        buf = np.frombuffer(raw, dtype=np.uint8)
+        recs = _indexed_records(bio, ch, buf, cmap)
+        ts, cs, offs, lens = recs if recs is not None else _walk_records(raw, cmap)
+        if ts.size:
+            new = _Batch(cs, ts, np.full(ts.size, k, dtype=np.int64), offs, lens, {k: buf})
+            pool = _Batch.join([pool, new]) if pool.size else new
         horizon = chunks[k + 1].message_start_time if k + 1 < len(chunks) else None
-        if not pool:
+        if not pool.size:
             continue
-        t_all = np.concatenate([p[0] for p in pool])
-        src = np.concatenate([np.full(p[0].size, i, dtype=np.int64) for i, p in enumerate(pool)])
-        idx = np.concatenate([np.arange(p[0].size, dtype=np.int64) for p in pool])
-        order = np.argsort(t_all, kind="stable")
+        order = np.argsort(pool.ts, kind="stable")
         if horizon is not None:
-            order = order[t_all[order] < horizon]
+            order = order[pool.ts[order] < horizon]
         if order.size:
-            raws = []
-            for j, i in zip(src[order].tolist(), idx[order].tolist()):
-                p = pool[j]
-                o = int(p[2][i])
-                raws.append(p[4][o:o + int(p[3][i])])
-            cid_o = np.concatenate([p[1] for p in pool])[order]
-            yield cid_o, t_all[order], raws
+            yield pool.take(order)
         if horizon is None:
             return
-        emitted = np.zeros(t_all.size, dtype=bool)
-        emitted[order] = True
-        keep = []
-        for i, p in enumerate(pool):
-            m = ~emitted[src == i]
-            if m.any():
-                keep.append((p[0][m], p[1][m], p[2][m], p[3][m], p[4]))
-        pool = keep
+        left = np.ones(pool.size, dtype=bool)
+        left[order] = False
+        pool = pool.take(left)
+        pool.bufs = {s: pool.bufs[s] for s in np.unique(pool.src).tolist()}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -778,8 +972,8 @@ class BagReader:
         return max(self.end_ns - self.start_ns, 0) * 1e-9
 
     # ------------------------------------------------------------------------------------ read
-    def _batches(self) -> Iterator[tuple[np.ndarray, np.ndarray, list]]:
-        """(connection ids, log times, raws) batches in log-time order; stops with a warning on truncation."""
+    def _batches(self) -> Iterator[_Batch]:
+        """Message batches in log-time order; stops with a warning on truncation."""
         rd = self._reader
         cons = [c for c in rd.connections if c.id in self._roles]
         if not cons:
@@ -791,7 +985,7 @@ class BagReader:
         last_t = self.start_ns
         while True:
             try:
-                cids, ts, raws = next(fast)
+                batch = next(fast)
             except StopIteration:
                 return
             except Exception as exc:  # noqa: BLE001 - truncated / corrupt storage
@@ -801,65 +995,59 @@ class BagReader:
                     f"t = {(last_t - self.start_ns) * 1e-9:.3f} s, then {type(exc).__name__}: {exc}; "
                     "the messages before were processed")
                 return
-            if ts.size:
-                last_t = int(ts[-1])
-                n += ts.size
-                yield cids, ts, raws
+            if batch.size:
+                last_t = int(batch.ts[-1])
+                n += batch.size
+                yield batch
 
     @staticmethod
-    def _slow_batches(rd: Any, cons: list[Any], size: int = 2000) -> Iterator[tuple[np.ndarray, np.ndarray, list]]:
+    def _slow_batches(rd: Any, cons: list[Any], size: int = 2000) -> Iterator[_Batch]:
         cid, ts, raws = [], [], []
+        k = 0
         for c, t, raw in rd.messages(connections=cons):
             cid.append(c.id)
             ts.append(t)
             raws.append(raw)
             if len(ts) >= size:
-                yield np.array(cid, dtype=np.int64), np.array(ts, dtype=np.int64), raws
+                yield _Batch.from_raws(cid, ts, raws, k)
                 cid, ts, raws = [], [], []
+                k += 1
         if ts:
-            yield np.array(cid, dtype=np.int64), np.array(ts, dtype=np.int64), raws
+            yield _Batch.from_raws(cid, ts, raws, k)
 
     def chunks(self) -> Iterator[Chunk]:
         """Chunks of at most ``chunk_messages`` input messages, decoded (see :class:`Chunk`)."""
         if self._reader is None:
             raise BagReadError("BagReader is not open")
         seq0 = 0
-        pend: list[tuple[np.ndarray, np.ndarray, list, np.ndarray]] = []
+        pend: list[_Batch] = []
         n = 0
-        for cids, ts, raws in self._batches():
+        for batch in self._batches():
             lo = 0
-            while lo < ts.size:
-                take = min(ts.size - lo, self.chunk_messages - n)
-                sl = slice(lo, lo + take)
-                pend.append((cids[sl], ts[sl], raws[lo:lo + take], np.arange(seq0, seq0 + take, dtype=np.int64)))
-                seq0 += take
+            while lo < batch.size:
+                take = min(batch.size - lo, self.chunk_messages - n)
+                pend.append(batch.take(slice(lo, lo + take)))
                 n += take
                 lo += take
                 if n >= self.chunk_messages:
-                    yield self._decode_parts(pend, n)
+                    yield self._decode_parts(pend, seq0)
+                    seq0 += n
                     pend, n = [], 0
         if n:
-            yield self._decode_parts(pend, n)
+            yield self._decode_parts(pend, seq0)
 
-    def _decode_parts(self, parts, n: int) -> Chunk:
-        cids = np.concatenate([p[0] for p in parts])
-        ts = np.concatenate([p[1] for p in parts])
-        seqs = np.concatenate([p[3] for p in parts])
-        raws = [r for p in parts for r in p[2]]
-        buf: dict[int, tuple[list[Any], np.ndarray, np.ndarray]] = {}
-        for cid in np.unique(cids).tolist():
-            sel = np.flatnonzero(cids == cid)
-            buf[cid] = ([raws[i] for i in sel.tolist()], seqs[sel], ts[sel])
-        return self._decode(buf, int(ts[0]), int(ts[-1]), n)
-
-    def _decode(self, buf, first: int, last: int, n: int) -> Chunk:
-        chunk = Chunk(first_recv_ns=first, last_recv_ns=last, count=n)
+    def _decode_parts(self, parts: Sequence[_Batch], seq0: int) -> Chunk:
+        """Decode the messages of ``parts`` (in arrival order, the first has arrival index ``seq0``)."""
+        whole = _Batch.join(parts)
+        seqs = np.arange(seq0, seq0 + whole.size, dtype=np.int64)
+        chunk = Chunk(first_recv_ns=int(whole.ts[0]), last_recv_ns=int(whole.ts[-1]), count=whole.size)
         odoms, imus, meas = [], [], []
-        for cid, (raws, seqs, times) in buf.items():
+        for cid in np.unique(whole.cids).tolist():
+            sel = np.flatnonzero(whole.cids == cid)
             dec = self._decoders[cid]
             bad: list[tuple[int, str]] = []
-            res = dec.decode(raws, np.asarray(seqs, dtype=np.int64), np.asarray(times, dtype=np.int64), bad)
-            self.counts[dec.role] += len(raws) - len(bad)
+            res = dec.decode(whole.take(sel), seqs[sel], whole.ts[sel], bad)
+            self.counts[dec.role] += sel.size - len(bad)
             if bad:
                 self.bad_messages += len(bad)
                 if self.bad_messages - len(bad) < 20:
