@@ -12,7 +12,9 @@ resistance torque about the axle; other components 0.
 
 For replay at hundreds of times real time, :class:`FixedLayoutEncoder` serialises a whole column of
 fixed-layout messages (WrenchStamped, WheelTerrainState with constant frame id and wheel name) at
-once with numpy; its bytes are identical to rosbags' serialiser (tested).
+once with numpy; its bytes are identical to rosbags' serialiser (tested). :class:`SoilEstimateEncoder`
+(fixed part + status string) and :func:`diagnostics_cdr` (CDR written directly) do the same for the
+soil estimate and diagnostics messages.
 
 Nothing here imports rclpy at module import.
 """
@@ -316,13 +318,13 @@ class FixedLayoutEncoder:
     returns an (M, L) uint8 array of CDR messages.
     """
 
-    _PROBE = {"f8": 1.2345678901234567e-5, "u1": 1, "b": True}
+    _PROBE = {"f8": 1.2345678901234567e-5, "f8r": 1.2345678901234567e-5, "u4": 1, "u1": 1, "b": True}
 
     def __init__(self, store: Any, build: Callable[..., Any], fields: dict[str, str]) -> None:
         self.store = store
         self.build = build
-        self.fields = dict(fields)  # name -> "f8" | "u1" | "b"
-        zero = {k: (0.0 if t == "f8" else (False if t == "b" else 0)) for k, t in self.fields.items()}
+        self.fields = dict(fields)  # name -> "f8" (non-finite -> 0) | "f8r" (as is) | "u4" | "u1" | "b"
+        zero = {k: (0.0 if t in ("f8", "f8r") else (False if t == "b" else 0)) for k, t in self.fields.items()}
         base_msg = build(0, **zero)
         self.msgtype = base_msg.__msgtype__
         self.base = np.frombuffer(bytes(store.serialize_cdr(base_msg, self.msgtype)), dtype=np.uint8).copy()
@@ -337,9 +339,13 @@ class FixedLayoutEncoder:
             if diff.size == 0:
                 raise ValueError(f"{self.msgtype}: field {k!r} not found in the serialised message")
             off = int(diff[0])
-            if t == "f8":
+            if t in ("f8", "f8r"):
                 off -= (off - 4) % 8  # doubles are 8-aligned after the 4-byte encapsulation header
             self.offsets[k] = off
+        fmt = {"f8": "<f8", "f8r": "<f8", "u4": "<u4", "u1": "u1", "b": "u1"}
+        self._record = np.dtype({"names": [" sec", " nsec", *self.fields],
+                                 "formats": ["<i4", "<u4", *(fmt[t] for t in self.fields.values())],
+                                 "offsets": [4, 8, *self.offsets.values()], "itemsize": self.size})
         # sanity: a stamp at 4 (int32 sec) and 8 (uint32 nanosec)
         t_msg = build(NS + 7, **zero)
         tb = np.frombuffer(bytes(store.serialize_cdr(t_msg, self.msgtype)), dtype=np.uint8)
@@ -353,18 +359,19 @@ class FixedLayoutEncoder:
     def encode(self, stamps_ns: np.ndarray, **columns: np.ndarray) -> np.ndarray:
         m = int(np.size(stamps_ns))
         out = np.tile(self.base, (m, 1))
-        st = np.asarray(stamps_ns, dtype=np.int64)
+        rec = out.view(self._record).reshape(m)  # the numeric fields of each message, in place
+        st = np.asarray(stamps_ns, dtype=np.int64).reshape(m)
         sec, nsec = np.divmod(st, NS)
-        out[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(m, 4)
-        out[:, 8:12] = nsec.astype("<u4").view(np.uint8).reshape(m, 4)
+        rec[" sec"] = sec  # (assignment casts like astype: int32 / uint32)
+        rec[" nsec"] = nsec
         for k, t in self.fields.items():
-            v = columns[k]
-            off = self.offsets[k]
+            v = np.asarray(columns[k]).reshape(m)
             if t == "f8":
-                a = np.nan_to_num(np.asarray(v, dtype="<f8"), nan=0.0, posinf=0.0, neginf=0.0)
-                out[:, off:off + 8] = a.reshape(m).view(np.uint8).reshape(m, 8)
-            else:
-                out[:, off] = np.asarray(v).astype(np.uint8).reshape(m)
+                v = v.astype(np.float64, copy=False)
+                v = np.where(np.isfinite(v), v, 0.0)
+            elif t == "b" or (t == "u1" and v.dtype != np.uint8):
+                v = v.astype(np.uint8)
+            rec[k] = v
         return out
 
 
@@ -409,3 +416,93 @@ class WheelOutputEncoder:
             cols = {k: getattr(wb, k)[:, i] for k in self.STATE_FIELDS if k != "regime"}
             st.append(self.state[i].encode(wb.stamp_ns, regime=regime, **cols))
         return wr, st
+
+
+class SoilEstimateEncoder:
+    """CDR bytes of :func:`soil_msg` for many records at once: the fixed part (every field up to
+    status_message, frame id constant) by a :class:`FixedLayoutEncoder`, then the status string (the
+    message's last field: uint32 length with the NUL, UTF-8 bytes, NUL), as rosbags serialises it."""
+
+    FIELDS = {"cohesion_pa": "f8", "friction_angle_rad": "f8", "cohesion_ci95_pa": "f8",
+              "friction_angle_ci95_rad": "f8", "cov0": "f8r", "cov1": "f8r", "cov2": "f8r", "cov3": "f8r",
+              "sand_stiffness_pa_per_m": "f8", "sand_stiffness_valid": "b", "sample_count": "u4",
+              "excitation": "f8", "sinkage_inferred": "b", "status": "u1"}
+
+    def __init__(self, frame: str, types: RosbagsTypes | None = None) -> None:
+        self.T = types or RosbagsTypes()
+        T = self.T
+
+        def build(t: int, cov0: float, cov1: float, cov2: float, cov3: float, **kw: Any) -> Any:
+            return soil_msg(T, SoilEstimateRecord(stamp_ns=t, covariance=(cov0, cov1, cov2, cov3), **kw), frame)
+
+        self.fixed = FixedLayoutEncoder(T.store, build, self.FIELDS)
+        if self.fixed.base[-5:].tolist() != [1, 0, 0, 0, 0]:
+            raise ValueError(f"{SOIL_ESTIMATE_TYPE}: status_message is not the last field")
+        self._strings: dict[str, bytes] = {}
+
+    def _tail(self, text: str) -> bytes:
+        tail = self._strings.get(text)
+        if tail is None:
+            b = text.encode()
+            tail = (len(b) + 1).to_bytes(4, "little") + b + b"\0"
+            if len(self._strings) < 4096:  # status messages repeat: cache (bounded)
+                self._strings[text] = tail
+        return tail
+
+    def encode(self, recs: Sequence[SoilEstimateRecord]) -> list[bytes]:
+        """CDR bytes of each record's SoilEstimate (soil_msg's clamping and sanitising)."""
+        if not recs:
+            return []
+        cols: dict[str, Any] = {k: [getattr(r, k) for r in recs] for k in self.FIELDS if not k.startswith("cov")}
+        cov = np.array([r.covariance for r in recs], dtype=float).reshape(len(recs), 4)
+        for k in range(4):
+            cols[f"cov{k}"] = cov[:, k]
+        cols["sample_count"] = [max(0, min(int(v), 2**32 - 1)) for v in cols["sample_count"]]
+        cols["status"] = [max(0, min(int(v), 255)) for v in cols["status"]]
+        for k in ("sand_stiffness_valid", "sinkage_inferred"):
+            cols[k] = [bool(v) for v in cols[k]]
+        fixed = self.fixed.encode(np.array([r.stamp_ns for r in recs], dtype=np.int64), **cols)
+        head = fixed[:, :-5]
+        return [head[i].tobytes() + self._tail(str(r.status_message)) for i, r in enumerate(recs)]
+
+
+_CDR_PAD = (b"", b"\0\0\0", b"\0\0", b"\0")  # by the length so far mod 4
+_CDR_STRINGS: dict[str, bytes] = {}
+
+
+def _cdr_string(text: str) -> bytes:
+    """A CDR string after its alignment: uint32 length with the NUL, UTF-8 bytes, NUL (cached: the
+    diagnostics repeat their keys and most values)."""
+    b = _CDR_STRINGS.get(text)
+    if b is None:
+        raw = text.encode()
+        b = (len(raw) + 1).to_bytes(4, "little") + raw + b"\0"
+        if len(_CDR_STRINGS) < 8192:
+            _CDR_STRINGS[text] = b
+    return b
+
+
+def diagnostics_cdr(rec: DiagnosticsRecord) -> bytes:
+    """CDR (little endian) bytes of :func:`diagnostics_msg`, written directly: the same bytes as rosbags'
+    serialiser (tested), without building the message objects. Layout: header (int32 sec, uint32
+    nanosec, string frame_id ""), uint32 status count, per status: byte level, strings name, message,
+    hardware_id, uint32 value count, per value: strings key, value; strings and counts 4-aligned (from
+    the end of the 4-byte encapsulation header, i.e. from the start: 4 is aligned)."""
+    sec, nsec = split_ns(rec.stamp_ns)
+    out = bytearray(b"\x00\x01\x00\x00")
+    out += sec.to_bytes(4, "little", signed=True) + nsec.to_bytes(4, "little") + _cdr_string("")
+    pad = _CDR_PAD
+    out += pad[len(out) % 4] + len(rec.statuses).to_bytes(4, "little")
+    for s in rec.statuses:
+        out.append(int(s.level))
+        for text in (s.name, s.message, s.hardware_id):
+            out += pad[len(out) % 4]
+            out += _cdr_string(text)
+        out += pad[len(out) % 4]
+        out += len(s.values).to_bytes(4, "little")
+        for k, v in s.values:
+            out += pad[len(out) % 4]
+            out += _cdr_string(k)
+            out += pad[len(out) % 4]
+            out += _cdr_string(v)
+    return bytes(out)

@@ -16,21 +16,25 @@
 A progress bar is drawn on stderr when it is a terminal.
 
 The output bag is written with rosbags' rosbag2 writer; fixed-layout messages are serialised a
-column at a time (:class:`terramech_ros.conversions.WheelOutputEncoder`) and appended to the mcap
-chunk in one block (:class:`OutputBag`), which is what makes replay hundreds of times faster than
-real time.
+column at a time (:class:`terramech_ros.conversions.WheelOutputEncoder`,
+:class:`terramech_ros.conversions.SoilEstimateEncoder`), diagnostics by
+:func:`terramech_ros.conversions.diagnostics_cdr`, and the mcap records of a chunk are written in
+blocks (:class:`OutputBag`); the CSVs are formatted with numpy (:func:`_csv_blocks`, the text of
+Python's '%.9g' / '%d'). That is what makes replay hundreds of times faster than real time.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import struct
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, BinaryIO, TextIO
 
 import numpy as np
 
@@ -58,9 +62,9 @@ from .conversions import (
     WHEEL_STATE_TYPE,
     WRENCH_TYPE,
     RosbagsTypes,
+    SoilEstimateEncoder,
     WheelOutputEncoder,
-    diagnostics_msg,
-    soil_msg,
+    diagnostics_cdr,
 )
 
 NS = 1_000_000_000
@@ -96,14 +100,52 @@ def output_topics(params: dict[str, Any], wheels: tuple[str, ...]) -> dict[str, 
 # ------------------------------------------------------------------------------------------------
 # output bag
 # ------------------------------------------------------------------------------------------------
+class _ChannelIndex:
+    """One channel's MCAP message index of the pending chunk: (log time, offset) pairs in write order,
+    kept as uint64 arrays (a block write adds one array, single writes collect into a flat list)."""
+
+    __slots__ = ("parts", "flat")
+
+    def __init__(self) -> None:
+        self.parts: list[np.ndarray] = []
+        self.flat: list[int] = []
+
+    def add_one(self, t_ns: int, offset: int) -> None:
+        self.flat += (t_ns, offset)
+
+    def add_many(self, pairs: np.ndarray) -> None:
+        self._flush()
+        self.parts.append(pairs)
+
+    def _flush(self) -> None:
+        if self.flat:
+            self.parts.append(np.array(self.flat, dtype="<u8"))
+            self.flat = []
+
+    def entries(self) -> np.ndarray:
+        """All (time, offset) pairs, flat little-endian uint64."""
+        self._flush()
+        return np.concatenate([p.reshape(-1) for p in self.parts]).astype("<u8", copy=False)
+
+
+_MSG_HEAD = struct.Struct("<BQHIQQ")  # MCAP Message record: opcode, length, channel id, sequence, log/publish time
+_CHUNK_HEAD = struct.Struct("<BQQQQI")  # Chunk record: opcode, length, start/end time, uncompressed size, crc
+
+
 class OutputBag:
     """rosbag2 writer (rosbags) with a block write for many equal-size messages of one topic.
 
-    ``write_many`` appends MCAP message records for a whole (M, L) array at once to rosbags'
-    pending chunk (the records and the chunk's message index are exactly what
-    ``McapWriter.write`` produces one at a time); on any other storage, or if rosbags' writer
-    internals differ from the pinned version's, it falls back to one ``write`` per message.
+    On mcap storage the MCAP records are written here rather than by rosbags' ``McapWriter.write``:
+    the Message records, the 1 MiB chunks, their MessageIndex records and the ChunkIndex kept for the
+    summary are the same bytes rosbags writes (same chunk boundaries, same index order), but the
+    index is kept as numpy arrays instead of a Python tuple per message and the records of a chunk
+    as a list of blocks (written to the file once, not copied into a BytesIO first). rosbags still
+    writes the header, schemas, channels (into its pending chunk) and the summary (from the
+    statistics updated here). On any other storage, or if rosbags' writer internals differ from the
+    pinned version's, every message goes through rosbags' ``Writer.write``.
     """
+
+    CHUNK_BYTES = 1 << 20  # rosbags' McapWriter closes a chunk once it exceeds 1 MiB
 
     def __init__(self, path: Path, storage: str = "mcap", store: Any = None) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -114,18 +156,49 @@ class OutputBag:
         self.store = store
         self.connections: dict[str, Any] = {}
         st = self.writer.storage
-        self._fast = storage == "mcap" and all(hasattr(st, a) for a in ("chunk", "channel_stats", "close_chunk")) \
-            and hasattr(getattr(st, "chunk", None), "msgs") and hasattr(self.writer, "counts")
+        self._fast = storage == "mcap" and _pending_chunk_type() is not None \
+            and all(hasattr(st, a) for a in ("chunk", "chunks", "bio", "channel_stats", "compressor", "compression")) \
+            and all(hasattr(getattr(st, "chunk", None), a) for a in ("bio", "msgs", "message_start_time")) \
+            and all(hasattr(self.writer, a) for a in ("counts", "min_timestamp", "max_timestamp"))
+        self._index: dict[int, _ChannelIndex] = {}
+        self._blocks: list[Any] = []  # records of the pending chunk after what rosbags put in its BytesIO
+        self._size = 0  # pending chunk size: the BytesIO's and the blocks'
 
     def add(self, topic: str, msgtype: str) -> Any:
+        if self._blocks:  # rosbags appends the channel record to its pending chunk: keep the order
+            bio = self.writer.storage.chunk.bio
+            for block in self._blocks:
+                bio.write(block)
+            self._blocks = []
         con = self.writer.add_connection(topic, msgtype, typestore=self.store)
         self.connections[topic] = con
         return con
 
+    def _pending(self) -> int:
+        """Offset of the next record in the pending chunk."""
+        if not self._blocks:
+            self._size = self.writer.storage.chunk.bio.tell()
+        return self._size
+
     def write(self, con: Any, t_ns: int, data: bytes) -> None:
-        self.writer.write(con, int(t_ns), data)
+        """One message (rosbags' ``McapWriter.write`` record and index entry)."""
+        t = int(t_ns)
+        if not self._fast:
+            self.writer.write(con, t, data)
+            return
+        off = self._pending()
+        self._blocks.append(_MSG_HEAD.pack(0x05, 22 + len(data), con.id, 0, t, t) + data)
+        self._size = off + 31 + len(data)
+        idx = self._index.get(con.id)
+        if idx is None:
+            idx = self._index[con.id] = _ChannelIndex()
+        idx.add_one(t, off)
+        self._stats(con.id, 1, t, t)
+        if self._size > self.CHUNK_BYTES:
+            self._close_chunk()
 
     def write_many(self, con: Any, times_ns: np.ndarray, data: np.ndarray) -> None:
+        """Messages ``data[k]`` (an (M, L) uint8 array) logged at ``times_ns[k]``."""
         m = int(times_ns.size)
         if m == 0:
             return
@@ -133,98 +206,103 @@ class OutputBag:
             for k in range(m):
                 self.writer.write(con, int(times_ns[k]), data[k].tobytes())
             return
+        n = data.shape[1]
+        t = np.asarray(times_ns, dtype="<u8").reshape(m)
+        rec = np.empty((m, 31 + n), dtype=np.uint8)
+        rec[:, :31] = np.frombuffer(_MSG_HEAD.pack(0x05, 22 + n, con.id, 0, 0, 0), dtype=np.uint8)
+        times = rec.view(np.dtype({"names": ["log", "publish"], "formats": ["<u8", "<u8"], "offsets": [15, 23],
+                                   "itemsize": 31 + n})).reshape(m)
+        times["log"] = t
+        times["publish"] = t
+        rec[:, 31:] = data
+        # the same 1 MiB chunking as before (parts of ``per`` messages, the chunk closed after a part
+        # that takes it past 1 MiB): the files stay byte-identical
+        width = rec.shape[1]
+        per = max(1, self.CHUNK_BYTES // width)
+        idx = self._index.get(con.id)
+        for lo in range(0, m, per):
+            hi = min(m, lo + per)
+            off0 = self._pending()
+            self._blocks.append(rec[lo:hi])
+            self._size = off0 + (hi - lo) * width
+            pairs = np.empty((hi - lo, 2), dtype="<u8")
+            pairs[:, 0] = t[lo:hi]
+            pairs[:, 1] = np.arange(off0, self._size, width, dtype=np.uint64)
+            if idx is None:
+                idx = self._index[con.id] = _ChannelIndex()
+            idx.add_many(pairs)
+            tp = t[lo:hi]
+            self._stats(con.id, hi - lo, int(tp.min()), int(tp.max()))
+            if self._size > self.CHUNK_BYTES:
+                self._close_chunk()
+                idx = None
+
+    def _stats(self, cid: int, k: int, t0: int, t1: int) -> None:
+        """The statistics rosbags' Writer.write / McapWriter.write keep per message, for ``k`` messages."""
         w = self.writer
         st = w.storage
-        n = data.shape[1]
-        rec = np.empty((m, 31 + n), dtype=np.uint8)
-        t = np.asarray(times_ns, dtype="<u8")
-        rec[:, 0] = 0x05  # MCAP Message record: opcode, length, channel id, sequence, log/publish time, data
-        rec[:, 1:9] = np.frombuffer(np.uint64(22 + n).tobytes(), dtype=np.uint8)
-        rec[:, 9:11] = np.frombuffer(np.uint16(con.id).tobytes(), dtype=np.uint8)
-        rec[:, 11:15] = 0
-        tb = t.view(np.uint8).reshape(m, 8)
-        rec[:, 15:23] = tb
-        rec[:, 23:31] = tb
-        rec[:, 31:] = data
-        # respect rosbags' 1 MiB chunks
-        per = max(1, (1 << 20) // rec.shape[1])
-        for lo in range(0, m, per):
-            part = rec[lo:lo + per]
-            tp = t[lo:lo + per]
-            chunk = st.chunk
-            off0 = chunk.bio.tell()
-            chunk.bio.write(part.tobytes())
-            offs = off0 + np.arange(part.shape[0], dtype=np.int64) * part.shape[1]
-            chunk.msgs[con.id].extend(zip(tp.tolist(), offs.tolist()))
-            t0, t1 = int(tp.min()), int(tp.max())
-            chunk.message_start_time = min(chunk.message_start_time, t0)
-            chunk.message_end_time = max(chunk.message_end_time, t1)
-            st.message_start_time = min(st.message_start_time, t0)
-            st.message_end_time = max(st.message_end_time, t1)
-            st.channel_stats[con.id] += part.shape[0]
-            w.counts[con.id] += part.shape[0]
-            w.min_timestamp = min(w.min_timestamp, t0)
-            w.max_timestamp = max(w.max_timestamp, t1)
-            if chunk.bio.tell() > 1 << 20:
-                self._close_chunk()
+        chunk = st.chunk
+        chunk.message_start_time = min(chunk.message_start_time, t0)
+        chunk.message_end_time = max(chunk.message_end_time, t1)
+        st.message_start_time = min(st.message_start_time, t0)
+        st.message_end_time = max(st.message_end_time, t1)
+        st.channel_stats[cid] += k
+        w.counts[cid] += k
+        w.min_timestamp = min(w.min_timestamp, t0)
+        w.max_timestamp = max(w.max_timestamp, t1)
 
     def _close_chunk(self) -> None:
         """rosbags' McapWriter.close_chunk with the message index records built by numpy (the same
-        bytes: Chunk record, one MessageIndex record per channel, the ChunkIndex kept for the summary)."""
-        from io import BytesIO
-
+        bytes: Chunk record, one MessageIndex record per channel in first-write order, the ChunkIndex
+        kept for the summary)."""
         st = self.writer.storage
-        try:
-            from rosbags.rosbag2.storage_mcap import (
-                PendingChunk,
-                write_record,
-                write_string,
-                write_uint32,
-                write_uint64,
-            )
-        except ImportError:  # pragma: no cover - other rosbags version
-            st.close_chunk()
-            return
         chunk = st.chunk
-        data = chunk.bio.getvalue()
-        rec = BytesIO()
-        write_uint64(rec, chunk.message_start_time)
-        write_uint64(rec, chunk.message_end_time)
-        write_uint64(rec, len(data))
-        write_uint32(rec, 0)
-        compressed = st.compressor(data)
-        write_string(rec, st.compression)
-        write_uint64(rec, len(compressed))
-        rec.write(compressed)
+        parts = [chunk.bio.getbuffer(), *self._blocks]
+        size = self._pending()
+        if st.compression:
+            parts = [st.compressor(b"".join(parts))]
+        comp = st.compression.encode()
+        comp_size = sum(memoryview(p).nbytes for p in parts)
         chunk_start = st.bio.tell()
-        write_record(st.bio, 0x06, rec)
+        st.bio.write(_CHUNK_HEAD.pack(0x06, 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + comp_size,
+                                      chunk.message_start_time, chunk.message_end_time, size, 0))
+        st.bio.write(struct.pack("<I", len(comp)) + comp + struct.pack("<Q", comp_size))
+        for p in parts:
+            st.bio.write(p)
+        del parts  # release the BytesIO export before it is replaced
         chunk_end = st.bio.tell()
         offsets: list[tuple[int, int]] = []
-        for cid, msgs in chunk.msgs.items():
+        for cid, idx in self._index.items():
             offsets.append((cid, st.bio.tell()))
-            arr = np.asarray(msgs, dtype="<u8").reshape(-1)
-            body = np.uint16(cid).tobytes() + np.uint32(arr.size * 8).tobytes() + arr.tobytes()
-            st.bio.write(b"\x07" + np.uint64(len(body)).tobytes() + body)
+            arr = idx.entries()
+            st.bio.write(struct.pack("<BQHI", 0x07, 6 + arr.nbytes, cid, arr.nbytes))
+            st.bio.write(arr.data)
         rec = BytesIO()
-        write_uint64(rec, chunk.message_start_time)
-        write_uint64(rec, chunk.message_end_time)
-        write_uint64(rec, chunk_start)
-        write_uint64(rec, chunk_end - chunk_start)
-        write_uint32(rec, len(offsets) * 10)
+        rec.write(struct.pack("<QQQQI", chunk.message_start_time, chunk.message_end_time, chunk_start,
+                              chunk_end - chunk_start, len(offsets) * 10))
         for cid, offset in offsets:
-            rec.write(int(cid).to_bytes(2, "little"))
-            write_uint64(rec, offset)
-        write_uint64(rec, st.bio.tell() - chunk_end)
-        write_string(rec, st.compression)
-        write_uint64(rec, len(compressed))
-        write_uint64(rec, len(data))
+            rec.write(struct.pack("<HQ", cid, offset))
+        rec.write(struct.pack("<Q", st.bio.tell() - chunk_end))
+        rec.write(struct.pack("<I", len(comp)) + comp)
+        rec.write(struct.pack("<QQ", comp_size, size))
         st.chunks.append(rec)
-        st.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), type(chunk.msgs)(list))
+        self._index = {}
+        self._blocks = []
+        st.chunk = _pending_chunk_type()(2**63 - 1, 0, BytesIO(), type(chunk.msgs)(list))
 
     def close(self) -> None:
-        if self._fast and self.writer.storage.chunk.bio.tell():
+        if self._fast and self._pending():
             self._close_chunk()
         self.writer.close()
+
+
+def _pending_chunk_type() -> Any:
+    """rosbags' PendingChunk (None if this rosbags version has none: then rosbags writes everything)."""
+    try:
+        from rosbags.rosbag2.storage_mcap import PendingChunk
+    except ImportError:  # pragma: no cover - other rosbags version
+        return None
+    return PendingChunk
 
 
 # ------------------------------------------------------------------------------------------------
@@ -243,105 +321,247 @@ SOIL_CSV_COLUMNS = ("time_s", "cohesion_pa", "friction_angle_rad", "cohesion_ci9
                     "sinkage_inferred", "status", "valid")
 
 
-_CH = {k: int(v) for k, v in zip("-0.e+,\n", np.frombuffer(b"-0.e+,\n", dtype=np.uint8))}
-_POW10_I32 = (10 ** np.arange(9, -1, -1)).astype(np.int32)[:, None]  # 1e9 .. 1
-_P10 = np.power(10.0, np.arange(-300, 301, dtype=float))  # 10^k at index k + 300
+# '%.9g' / '%d' CSV text with numpy. Every '%.9g' value gets a 32-byte field (four uint64 words) whose
+# slots hold every character any format of it could need; a per-value keep mask (one row of a table,
+# chosen by notation, exponent, trailing zeros and sign) picks the characters of the text:
+#   0 '-' | 1-5 "0.000" (0.0001 <= |x| < 1) | 6 d0, 7 '.', 8 d1, 9 '.', ..., 22 d8, 23 '.' (unused)
+#   | 24 'e', 25 exponent sign, 26-28 exponent digits | 29-31 unused;
+# values written as text by Python (see _g9_fields) sit left-aligned in bytes 0-15.
+# Key of a value: _G9_BASE[e] (fixed e = -4..8: 50 keys each; scientific: 50 keys for |e| < 100 and 50
+# for |e| >= 100) + 2 * (5 * tz(d5..d8) + tz(d1..d4)) + sign, tz = trailing zero digits of a 4-digit
+# group; then 16 keys for left-aligned text of 1..16 bytes.
+_F_SLOTS = 32
+_G9_LEFT = 13 * 50 + 2 * 50
 
 
-def _g9_bytes(x: np.ndarray, sep: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """'%.9g' of each value of ``x`` followed by its ``sep`` byte: a slot-major byte matrix (slots, n), the
-    mask of the bytes to keep, and the values it cannot do exactly (non-finite, |x| beyond 1e+-290, within
-    1e-6 of a decimal tie at the 9th digit: the caller formats those with Python). Rounding: the mantissa
-    is rint(|x| 10^(8-e)); away from ties the product's rounding error (ulps) cannot change it.
-    Slots: sign, '0.000' prefix (1e-4 <= |x| < 1), 9 digits each followed by a '.' slot, 'e', exponent
-    sign, 3 exponent digits, separator; the groups no value uses are left out."""
-    n = x.size
+def _g9_keep_table() -> np.ndarray:
+    """(keys, 32) bool: the slots each kind of '%.9g' text keeps (see the layout above)."""
+    rows: list[list[int]] = []
+    for e in [*range(-4, 9), 99, 100]:  # 99 / 100: scientific with 2 / 3 exponent digits
+        for code in range(25):
+            tz_lo, tz_hi = divmod(code, 5)
+            nz = 9 - (tz_lo if tz_lo < 4 else 4 + tz_hi)  # significant digits
+            for neg in (0, 1):
+                s = [0] if neg else []
+                if e >= 99:
+                    s += [6] + ([7] + [8 + 2 * k for k in range(nz - 1)] if nz > 1 else []) + [24, 25] \
+                        + ([26] if e == 100 else []) + [27, 28]
+                elif e < 0:
+                    s += [1, 2, *range(3, 3 - e - 1)] + [6 + 2 * k for k in range(nz)]
+                else:
+                    s += [6 + 2 * k for k in range(max(nz, e + 1))] + ([7 + 2 * e] if nz > e + 1 else [])
+                rows.append(s)
+    rows += [list(range(n)) for n in range(1, 17)]  # left-aligned text of n bytes
+    table = np.zeros((len(rows), _F_SLOTS), dtype=bool)
+    for i, s in enumerate(rows):
+        table[i, s] = True
+    return table
+
+
+def _word(text: bytes) -> int:
+    """Little-endian uint64 of up to 8 bytes (first character in the lowest byte)."""
+    return int.from_bytes(text.ljust(8, b"\0"), "little")
+
+
+_G9_KEEP = (_g9_keep_table() * np.uint8(255)).view(np.uint64)  # (keys, 4) words: 0xFF bytes kept, 0 dropped
+_G9_W0 = np.array([_word(b"-0.000%d." % d) for d in range(10)], dtype=np.uint64)  # word 0 by d0
+_G9_DOTS = np.array([_word(f"{g // 1000}.{g // 100 % 10}.{g // 10 % 10}.{g % 10}.".encode()) for g in range(10000)],
+                    dtype=np.uint64)  # word 1 / 2: 4 digits, each followed by a '.' slot
+_G9_TZ = np.array([4 - len(f"{g:04d}".rstrip("0")) for g in range(10000)], dtype=np.int32)  # trailing zeros
+# tables indexed by e + 400 (e: the decimal exponent)
+_G9_E = np.arange(-400, 401)
+_G9_P10 = 10.0 ** (8 - _G9_E.clip(-300, 300))  # 10^(8-e)
+_G9_EXP = np.array([_word(b"e" + (b"-" if e < 0 else b"+") + b"%03d" % abs(e)) for e in _G9_E],
+                   dtype=np.uint64)  # word 3
+_G9_BASE = np.where((_G9_E >= -4) & (_G9_E <= 8), (_G9_E + 4) * 50,
+                    13 * 50 + 50 * (np.abs(_G9_E) >= 100)).astype(np.int32)  # key base
+_G9_TZ10, _G9_TZ2 = 10 * _G9_TZ, 2 * _G9_TZ
+
+
+class _Scratch:
+    """Reusable buffers of the CSV formatter: a fresh multi-MB array costs page faults on every use (glibc
+    maps large allocations anew each time), more than filling it."""
+
+    def __init__(self) -> None:
+        self._bufs: dict[str, np.ndarray] = {}
+        self.layouts: dict[tuple, np.ndarray] = {}  # CSV row layouts (see _csv_block), few per file
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+        size = math.prod(shape) * np.dtype(dtype).itemsize
+        buf = self._bufs.get(name)
+        if buf is None or buf.size < size:
+            buf = self._bufs[name] = np.empty(size + size // 4, dtype=np.uint8)
+        return buf[:size].view(dtype).reshape(shape)
+
+
+def _g9_fields(x: np.ndarray, words: np.ndarray) -> None:
+    """'%.9g' of each value of the float array ``x`` into ``words`` (uint64, shape x.shape + (4,), possibly
+    a strided view): the 32-byte fields of the layout above, the bytes not in the text zeroed.
+    Rounding: the mantissa is rint(|x| 10^(8-e)); away from ties the product's rounding error (a few
+    ulps) cannot change it. Values it cannot do exactly (within 1e-6 of a decimal tie at the 9th digit,
+    |x| beyond 1e+-290) are formatted by Python, non-finite ones by a Python-formatted sample."""
     a = np.abs(x)
-    zero = a == 0.0
-    ok = np.isfinite(x) & (zero | ((a > 1e-290) & (a < 1e290)))
-    a = np.where(ok & ~zero, a, 1.0)
+    normal = (a > 1e-290) & (a < 1e290)  # zero, non-finite and extreme values: e = 0 below, fixed later
+    a = np.where(normal, a, 1.0)
     e = np.floor(np.log10(a)).astype(np.int32)
-    t = a * _P10[8 - e + 300]
+    e += 400
+    t = a * np.take(_G9_P10, e, mode="clip")
     m = np.rint(t)
-    adj = (m >= 1e9).astype(np.int32) - (m < 1e8)  # log10 can be off by one next to powers of ten
-    if adj.any():
-        e += adj
-        t = a * _P10[8 - e + 300]
+    out = (m >= 1e9) | (m < 1e8)  # log10 can be off by one next to powers of ten
+    if out.any():
+        e += out * np.where(m >= 1e9, 1, -1).astype(np.int32)
+        t = a * np.take(_G9_P10, e, mode="clip")
         m = np.rint(t)
-    bad = ~ok | (np.abs(t - np.floor(t) - 0.5) < 1e-6) | (m >= 1e9) | (m < 1e8)
-    mi = np.where(zero | bad, 0, m).astype(np.int32)
-    e = np.where(zero | bad, 0, e)
-    q = (mi // _POW10_I32).astype(np.uint8)  # (10, n), mod 256
-    d = q[1:] - q[:-1] * np.uint8(10)  # (9, n) digits, most significant first (exact mod 256)
-    nz = np.where(zero, 1, 9 - np.argmax(d[::-1] != 0, axis=0))  # digits without trailing zeros
-    fixed = (e >= -4) & (e < 9)
-    small = fixed & (e < 0)
-    p = np.where(fixed, e, 0)  # digit after which the '.' goes (< 0: the '0.' prefix)
-    ae = np.abs(e)
-    sci = ~fixed
-    # slots (byte row or constant, keep row), the groups no value uses left out
-    slots: list[tuple[Any, Any]] = [(_CH["-"], np.signbit(x))]
-    if small.any():
-        slots += [(_CH["0"], small), (_CH["."], small)]
-        slots += [(_CH["0"], small & (-e - 1 > j)) for j in range(3)]
-    has_dot = (nz > p + 1)
-    for k in range(9):
-        slots.append((d[k] + _CH["0"], (k < nz) | (k <= p)))
-        dot = has_dot & (p == k)
-        if dot.any():
-            slots.append((_CH["."], dot))
-    if sci.any():
-        slots += [(_CH["e"], sci), (np.where(e < 0, _CH["-"], _CH["+"]), sci)]
-        big = sci & (ae >= 100)
-        if big.any():
-            slots.append((ae // 100 + _CH["0"], big))
-        slots += [((ae // 10) % 10 + _CH["0"], sci), (ae % 10 + _CH["0"], sci)]
-    slots.append((sep, True))
-    mat = np.empty((len(slots), n), dtype=np.uint8)
-    keep = np.empty((len(slots), n), dtype=bool)
-    for i, (b, k) in enumerate(slots):
-        mat[i] = b
-        keep[i] = k
-    return mat, keep, bad
+        out = (m >= 1e9) | (m < 1e8)
+    tie = np.abs(t - m) > 0.5 - 1e-6
+    mi = np.where(normal, m, 0.0).astype(np.int32)
+    d0 = mi // 100_000_000
+    r = mi - d0 * 100_000_000
+    hi4 = r // 10000
+    lo4 = r - hi4 * 10000
+    np.take(_G9_W0, d0, out=words[..., 0], mode="clip")
+    np.take(_G9_DOTS, hi4, out=words[..., 1], mode="clip")
+    np.take(_G9_DOTS, lo4, out=words[..., 2], mode="clip")
+    if e.size and (e.min() < 400 - 4 or e.max() > 400 + 8):
+        np.take(_G9_EXP, e, out=words[..., 3], mode="clip")
+    key = np.take(_G9_BASE, e, mode="clip")
+    key += np.take(_G9_TZ10, lo4)
+    key += np.take(_G9_TZ2, hi4)
+    key += np.signbit(x)
+    special = ~normal
+    special &= x != 0.0  # zero is fine as it is (e = 0, digits 0), the others by Python
+    if special.any():
+        for cls in (np.isnan(x), x == np.inf, x == -np.inf):  # text of a sample (no Python per value)
+            if cls.any():
+                text = f"{float(x[cls][0]):.9g}".encode()
+                words[cls, 0], words[cls, 1] = _word(text), 0  # (a boolean index of x's shape)
+                key[cls] = _G9_LEFT + len(text) - 1
+                special &= ~cls
+        tie |= special
+    tie &= np.isfinite(x)
+    if out.any() or tie.any():
+        for v in map(tuple, np.argwhere(tie | out).tolist()):  # rare: ties, extreme magnitudes
+            text = f"{float(x[v]):.9g}".encode()
+            words[v] = [_word(text[:8]), _word(text[8:16]), 0, 0]
+            key[v] = _G9_LEFT + len(text) - 1
+    words &= np.take(_G9_KEEP, key, axis=0, mode="clip")
 
 
-def _fmt_rows(cols: list[np.ndarray], kinds: list[str]) -> str:
-    """CSV rows, '%.9g' for kind "f" and '%d' otherwise: the text of ``fmt % row`` row by row, built as one
-    byte matrix with numpy instead of ~0.25 us of Python per value (integral values below 1e9 print the same
-    with '%.9g' and '%d'); rows with a value it cannot do exactly are formatted by Python."""
-    fmt = ",".join("%.9g" if k == "f" else "%d" for k in kinds) + "\n"
-    arr = np.column_stack([np.asarray(c, dtype=float) for c in cols])
-    n, nc = arr.shape
+_D4 = np.array([_word(str(g).encode().rjust(4, b"\0")) for g in range(10000)], dtype=np.uint32)  # '%d', NUL-padded
+
+
+def _d_fields(v: np.ndarray) -> np.ndarray:
+    """'%d' of each integer (or bool) of ``v``: (N, w) bytes, digits right-aligned after a sign slot (if
+    any value is negative), the bytes not in the text zero (float input: '%d' truncates, as Python's)."""
+    v = np.asarray(v)
+    if v.dtype.kind == "f":
+        if not (np.isfinite(v) & (np.abs(v) < 2.0 ** 63)).all():
+            raise ValueError("'%d' of a non-finite or beyond-int64 value")
+        v = np.trunc(v)
+    v = v.astype(np.int64)
+    n = v.size
+    lo, hi = (int(v.min()), int(v.max())) if n else (0, 0)
+    if lo >= 0 and hi <= 9:
+        return (v.astype(np.uint8) + np.uint8(48)).reshape(n, 1)
+    sign = int(lo < 0)
+    if -10000 < lo and hi < 10000:  # 4-digit tables (flags, regime)
+        w = len(str(max(-lo, hi)))
+        av = np.abs(v)
+        out = np.empty((n, sign + w), dtype=np.uint8)
+        out[:, sign:] = np.take(_D4, av).view(np.uint8).reshape(n, 4)[:, 4 - w:]
+        if sign:
+            out[:, 0] = np.where(v < 0, 45, 0)  # '-'
+        return out
+    au = v.astype(np.uint64)
+    au = np.where(v < 0, ~au + np.uint64(1), au)  # |v|, exact for int64's minimum too
+    top = max(abs(lo), abs(hi))
+    w = len(str(top))
+    p10 = np.array([10 ** k for k in range(w - 1, -1, -1)], dtype=np.uint64)
+    digits = (au[:, None] // p10) % np.uint64(10)
+    nd = 1 + (au[:, None] >= p10[:-1]).sum(axis=1)
+    out = np.empty((n, w + 1), dtype=np.uint8)
+    out[:, 0] = np.where(v < 0, 45, 0)  # '-'
+    out[:, 1:] = np.where(np.arange(w) >= (w - nd)[:, None], digits.astype(np.uint8) + np.uint8(48), 0)
+    return out
+
+
+_CSV_BLOCK_ROWS = 1024  # rows formatted at a time: the temporaries stay small (cache, heap not mmap)
+
+
+def _csv_blocks(cols: list[np.ndarray], kinds: list[str], scratch: _Scratch | None = None) -> Iterator[np.ndarray]:
+    """CSV rows, '%.9g' for kind "f" and '%d' otherwise: the bytes of ``fmt % row`` row by row (as uint8
+    arrays, one per block of rows), built with numpy instead of ~0.25 us of Python per value."""
+    scratch = scratch or _Scratch()
+    n = len(cols[0])
     if n == 0:
-        return ""
-    is_d = np.array([k != "f" for k in kinds])
-    sep = np.full(nc, _CH[","], dtype=np.uint8)
-    sep[-1] = _CH["\n"]
+        return
+    fcols = [j for j, k in enumerate(kinds) if k == "f"]
+    x = scratch.get("x", (n, len(fcols)), float)
+    for c, j in enumerate(fcols):
+        x[:, c] = cols[j]
+    ints = [_d_fields(c) for c, k in zip(cols, kinds) if k != "f"]
+    for lo in range(0, n, _CSV_BLOCK_ROWS):
+        hi = min(n, lo + _CSV_BLOCK_ROWS)
+        yield _csv_block(x[lo:hi], [b[lo:hi] for b in ints], kinds, scratch)
+
+
+def _csv_bytes(cols: list[np.ndarray], kinds: list[str]) -> bytes:
+    """The text of :func:`_csv_blocks` as one bytes object."""
+    return b"".join(b.tobytes() for b in _csv_blocks(cols, kinds))
+
+
+def _csv_order(kinds: list[str], used: np.ndarray, int_widths: list[int], nf: int, width: int) -> np.ndarray:
+    """The source columns of one CSV row in text order (see :func:`_csv_block`): the used slots of each
+    '%.9g' field, each '%d' field, the separators (last two source columns)."""
+    order, o, ints = [], nf, iter(int_widths)
+    fc = 0
+    for j, kind in enumerate(kinds):
+        if kind == "f":
+            order.append(fc * _F_SLOTS + np.flatnonzero(used[fc]))
+            fc += 1
+        else:
+            w = next(ints)
+            order.append(np.arange(o, o + w))
+            o += w
+        order.append(np.array([width - 2 if j < len(kinds) - 1 else width - 1]))
+    return np.concatenate(order)
+
+
+def _csv_block(x: np.ndarray, ints: list[np.ndarray], kinds: list[str], scratch: _Scratch) -> np.ndarray:
+    """One block of :func:`_csv_blocks` (``x``: its '%.9g' columns, ``ints``: its '%d' fields): every
+    value's field side by side in one source matrix (32-byte '%.9g' fields, '%d' fields, the two
+    separators; bytes not in the text are 0), the used slots of each column taken in row order, then
+    the nonzero bytes."""
+    n, nfc = x.shape
+    nf = nfc * _F_SLOTS
+    width = nf + sum(b.shape[1] for b in ints) + 2
+    width += -width % 8  # rows of whole words
+    src = scratch.get("src", (n, width), np.uint8)
+    w3 = src.view(np.uint64)[:, :nf // 8].reshape(n, nfc, 4)
     with np.errstate(all="ignore"):
-        mat, keep, bad = _g9_bytes(arr.ravel(), np.tile(sep, n))
-        dv = arr[:, is_d]
-        bad_rows = bad.reshape(n, nc).any(axis=1) | ~((np.trunc(dv) == dv) & (np.abs(dv) < 1e9)).all(axis=1)
-    mat = np.ascontiguousarray(mat.T).reshape(n, -1)
-    keep = np.ascontiguousarray(keep.T).reshape(n, -1)
-    if not bad_rows.any():
-        return np.compress(keep.ravel(), mat.ravel()).tobytes().decode("ascii")
-    lens = keep.sum(axis=1)
-    keep[bad_rows] = False
-    ends = np.cumsum(np.where(bad_rows, 0, lens))  # row ends in the text of the good rows
-    body = np.compress(keep.ravel(), mat.ravel()).tobytes().decode("ascii")
-    parts, pos = [], 0
-    for r in np.flatnonzero(bad_rows).tolist():
-        stop = int(ends[r])
-        parts += [body[pos:stop], fmt % tuple(arr[r].tolist())]
-        pos = stop
-    parts.append(body[pos:])
-    return "".join(parts)
+        _g9_fields(x, w3)
+    used = np.bitwise_or.reduce(w3, axis=0).view(np.uint8).reshape(nfc, _F_SLOTS) != 0  # slots in use
+    o = nf
+    for b in ints:
+        src[:, o:o + b.shape[1]] = b
+        o += b.shape[1]
+    comma, newline = width - 2, width - 1
+    src[:, comma], src[:, newline] = ord(","), ord("\n")
+    layout = (tuple(kinds), used.tobytes(), tuple(b.shape[1] for b in ints))
+    idx = scratch.layouts.get(layout)
+    if idx is None:
+        if len(scratch.layouts) > 64:  # bounded (the layout changes when a column's value range does)
+            scratch.layouts.clear()
+        idx = scratch.layouts[layout] = _csv_order(kinds, used, [b.shape[1] for b in ints], nf, width)
+    mat = np.take(src, idx, axis=1, out=scratch.get("mat", (n, idx.size), np.uint8), mode="clip")
+    return mat[mat != 0]
 
 
 class _WheelCsv:
-    def __init__(self, path: Path) -> None:
-        self.f: TextIO = path.open("w", newline="")
-        self.f.write(",".join(c for c, _ in WHEEL_CSV_COLUMNS) + "\n")
+    def __init__(self, path: Path, scratch: _Scratch | None = None) -> None:
+        self.scratch = scratch or _Scratch()
+        self.f: BinaryIO = path.open("wb")
+        self.f.write((",".join(c for c, _ in WHEEL_CSV_COLUMNS) + "\n").encode())
         self.kinds = ["f" if a is None or a not in ("slip_valid", "regime", "flags", "sinkage_measured",
                                                     "load_measured", "torque_measured_valid", "model_valid")
                       else "d"
@@ -349,7 +569,8 @@ class _WheelCsv:
 
     def write(self, wb: WheelStateBatch, i: int, t0: int) -> None:
         cols = [(wb.stamp_ns - t0) * 1e-9] + [getattr(wb, a)[:, i] for _, a in WHEEL_CSV_COLUMNS[1:]]
-        self.f.write(_fmt_rows(cols, self.kinds))
+        for block in _csv_blocks(cols, self.kinds, self.scratch):
+            self.f.write(block)
 
     def close(self) -> None:
         self.f.close()
@@ -526,9 +747,11 @@ def replay(bag: str | Path, config: str | Path, out_dir: str | Path, *, storage:
             con_soil = writer.add(topics_out["soil"], SOIL_ESTIMATE_TYPE)
             con_diag = writer.add(topics_out["diagnostics"], DIAGNOSTICS_TYPE)
             encoder = WheelOutputEncoder(names, frames, T)
+            soil_encoder = SoilEstimateEncoder(params["frames.base"], T)
         t0 = reader.start_ns
         if write_csv:
-            csvs = [_WheelCsv(out / f"wheel_{w}.csv") for w in names]
+            scratch = _Scratch()  # shared by the wheels' CSVs (formatted one after the other)
+            csvs = [_WheelCsv(out / f"wheel_{w}.csv", scratch) for w in names]
             soil_csv = (out / "soil_estimate.csv").open("w", newline="")
             soil_csv.write(",".join(SOIL_CSV_COLUMNS) + "\n")
         n_joint_msgs = max(1, reader.message_count)
@@ -569,10 +792,10 @@ def replay(bag: str | Path, config: str | Path, out_dir: str | Path, *, storage:
                     writer.write_many(con_w[i], wb.recv_ns, wr[i])
                     writer.write_many(con_s[i], wb.recv_ns, st[i])
             if writer is not None:
-                for rec in res.soil:
-                    writer.write(con_soil, rec.recv_ns, T.serialize(soil_msg(T, rec, params["frames.base"])))
+                for rec, data in zip(res.soil, soil_encoder.encode(res.soil)):
+                    writer.write(con_soil, rec.recv_ns, data)
                 for d in diags:
-                    writer.write(con_diag, d.stamp_ns, T.serialize(diagnostics_msg(T, d)))
+                    writer.write(con_diag, d.stamp_ns, diagnostics_cdr(d))
             n_soil += len(res.soil)
             n_diag += len(diags)
             if diags:
