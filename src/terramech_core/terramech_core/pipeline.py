@@ -41,6 +41,7 @@ Units: SI throughout; stamps are integer nanoseconds (``*_ns``).
 
 from __future__ import annotations
 
+import bisect
 import enum
 import math
 import re
@@ -190,6 +191,9 @@ _WARN_WHEEL_FLAGS = tuple((int(f), f.name.lower(), _WHEEL_TEXT[f]) for f in (
 _WARN_VEHICLE_FLAGS = tuple((int(f), f.name.lower(), _WHEEL_TEXT[f]) for f in (
     WheelFlag.NO_ODOMETRY, WheelFlag.STALE_ODOMETRY))  # one warning for all wheels
 _WARN_WHEEL_MASK = sum(b for b, _n, _t in _WARN_WHEEL_FLAGS)
+# wheel flags named as states in the diagnostics ("ok (standstill, no_tilt)")
+_STATE_WHEEL_FLAGS = tuple((int(f), f.name.lower()) for f in (
+    WheelFlag.NO_ODOMETRY, WheelFlag.STALE_ODOMETRY, WheelFlag.STANDSTILL, WheelFlag.NO_TILT, WheelFlag.NO_TORQUE))
 _JOINT_ISSUES = tuple((int(i), i.name.lower(), _JOINT_TEXT[i], i in (
     JointIssue.UNKNOWN_JOINT, JointIssue.LENGTH_MISMATCH, JointIssue.EFFORT_MISMATCH)) for i in JointIssue)
 
@@ -693,9 +697,10 @@ def tilt_from_specific_force(fx: float, fy: float, fz: float) -> tuple[float, fl
 
 # ------------------------------------------------------------------------------------------------
 # fast sinkage equilibrium
-def _threads(size: int) -> int | None:
-    """Threads for batch_integrals: 1 for small batches (no thread start-up, no os.cpu_count call)."""
-    return 1 if size < 16384 else None
+#: threads of batch_integrals: one. Its chunks are short numpy loops whose GIL hand-overs cost more than the
+#: second core gives (measured for 4 x 6700 states on 2 cores: 28 ms with one thread, 36-48 ms with two);
+#: the results do not depend on it (same chunks)
+_THREADS = 1
 
 # ------------------------------------------------------------------------------------------------
 class EquilibriumTable:
@@ -739,12 +744,13 @@ class EquilibriumTable:
 
     def _interp(self, slip: np.ndarray, logw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s = self.slip_nodes
-        k = np.clip(np.searchsorted(s, slip, side="right") - 1, 0, s.size - 2)
+        # np.minimum / np.maximum: np.clip's wrapper costs more than the arithmetic for a few states
+        k = np.minimum(np.maximum(s.searchsorted(slip, side="right") - 1, 0), s.size - 2)
         ws = (slip - s[k]) / (s[k + 1] - s[k])
         nl = self.u_nodes.size - 1
-        kk = np.stack([k, k + 1])                      # the two bracketing slip nodes
+        kk = np.array((k, k + 1))                      # the two bracketing slip nodes
         lwm = self.log_wmax[kk]
-        u = np.clip((logw - self.log_lo) / (lwm - self.log_lo), 0.0, 1.0) * nl
+        u = np.minimum(np.maximum((logw - self.log_lo) / (lwm - self.log_lo), 0.0), 1.0) * nl
         j = np.minimum(u.astype(np.int64), nl - 1)
         f = u - j
         th = self.log_theta[kk, j] * (1.0 - f) + self.log_theta[kk, j + 1] * f
@@ -774,7 +780,7 @@ class EquilibriumTable:
         lth, dl, lwmax = self._interp(sl, lw)
         inside = (lw > self.log_lo) & (lw < lwmax)
         th = np.minimum(np.exp(lth), np.pi / 2)
-        f = batch_integrals(th, sl, self.soil, self.wheel, self.options, want_all=True, threads=_threads(idx.size))
+        f = batch_integrals(th, sl, self.soil, self.wheel, self.options, want_all=True, threads=_THREADS)
         resid = np.abs(f["load"] - w_t) / w_t
         good = inside & (resid <= self.rtol)
         theta[idx] = th
@@ -787,7 +793,7 @@ class EquilibriumTable:
             step = (np.log(f["load"][redo]) - lw[redo]) * dl[redo]
             th2 = np.exp(np.minimum(np.log(th[redo]) - step, math.log(np.pi / 2)))
             f2 = batch_integrals(th2, sl[redo], self.soil, self.wheel, self.options, want_all=True,
-                                 threads=_threads(redo.size))
+                                 threads=_THREADS)
             r2 = np.abs(f2["load"] - w_t[redo]) / w_t[redo]
             fixed = r2 <= self.rtol
             kk = k[fixed]
@@ -808,7 +814,7 @@ class EquilibriumTable:
     def forces_at(self, theta_f: np.ndarray, slip: np.ndarray) -> dict[str, np.ndarray]:
         """Exact forces at given entry angles (measured sinkage)."""
         f = batch_integrals(theta_f, slip, self.soil, self.wheel, self.options, want_all=True,
-                            threads=_threads(theta_f.size))
+                            threads=_THREADS)
         return {"theta_f": theta_f, "drawbar_pull": f["drawbar_pull"], "torque": f["torque"],
                 "load_model": f["load"], "success": np.ones(theta_f.size, dtype=bool)}
 
@@ -997,16 +1003,25 @@ class JointLayout:
         self._vmask = self.present & self.velocity_ok
         self._emask = self.present & self.effort_ok
         self.effort_given = self._emask.copy()
+        # every wheel's joint present with a value: gather is a column selection (the usual message)
+        self._vall = bool(self._vmask.all())
+        self._eall = bool(self._emask.all())
 
     def gather(self, velocity: np.ndarray, effort: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         m = velocity.shape[0]
         n = self.index.size
-        vel = np.full((m, n), np.nan)
-        eff = np.full((m, n), np.nan)
-        if self._vmask.any() and velocity.shape[1] > 0:
-            vel[:, self._vmask] = velocity[:, self._vidx[self._vmask]]
-        if effort is not None and self._emask.any() and effort.shape[1] > 0:
-            eff[:, self._emask] = effort[:, self._eidx[self._emask]]
+        if self._vall and velocity.dtype == np.float64 and velocity.shape[1] > 0:
+            vel = np.take(velocity, self._vidx, axis=1)
+        else:
+            vel = np.full((m, n), np.nan)
+            if self._vmask.any() and velocity.shape[1] > 0:
+                vel[:, self._vmask] = velocity[:, self._vidx[self._vmask]]
+        if effort is not None and self._eall and effort.dtype == np.float64 and effort.shape[1] > 0:
+            eff = np.take(effort, self._eidx, axis=1)
+        else:
+            eff = np.full((m, n), np.nan)
+            if effort is not None and self._emask.any() and effort.shape[1] > 0:
+                eff[:, self._emask] = effort[:, self._eidx[self._emask]]
         return vel, eff
 
 
@@ -1196,6 +1211,8 @@ class _Estimator:
         if not config.estimator_enabled:
             self.error = "estimator disabled (estimator.enabled: false)"
             return
+        # the default estimator's states have every field: they convert without look-ups (_online_record)
+        self._record = _soil_record if factory is not None else _online_record
         try:
             self.impl = factory(config) if factory is not None else _default_estimator(config)
         except ImportError as exc:
@@ -1218,7 +1235,7 @@ class _Estimator:
             self.error = f"estimator update failed: {exc}"
             return None
         self.error = ""
-        return _soil_record(state, stamp_ns, seq, recv_ns)
+        return self._record(state, stamp_ns, seq, recv_ns)
 
 
 def _soil_record(state: Any, stamp_ns: int, seq: int, recv_ns: int = 0) -> SoilEstimateRecord:
@@ -1249,6 +1266,22 @@ def _soil_record(state: Any, stamp_ns: int, seq: int, recv_ns: int = 0) -> SoilE
         and math.isfinite(float(get("friction_angle_rad", math.nan))))
 
 
+def _online_record(state: Any, stamp_ns: int, seq: int, recv_ns: int) -> SoilEstimateRecord:
+    """:func:`_soil_record` of the default estimator's state (every field present and typed: no look-ups
+    with defaults; the same record)."""
+    c, phi = _finite(state.cohesion_pa), _finite(state.friction_angle_rad)
+    status = state.status
+    return SoilEstimateRecord(
+        stamp_ns=int(stamp_ns), cohesion_pa=c, friction_angle_rad=phi,
+        cohesion_ci95_pa=_finite(state.cohesion_ci95_pa), friction_angle_ci95_rad=_finite(state.friction_angle_ci95_rad),
+        covariance=tuple(_finite(v) for v in state.covariance_row_major),  # type: ignore[arg-type]
+        sand_stiffness_pa_per_m=_finite(state.sand_stiffness_pa_per_m),
+        sand_stiffness_valid=bool(state.sand_stiffness_valid), sample_count=int(state.sample_count),
+        excitation=_finite(state.excitation), sinkage_inferred=bool(state.sinkage_inferred), status=int(status),
+        status_message=str(state.status_message), seq=int(seq), recv_ns=int(recv_ns),
+        valid=status in (2, 3) and math.isfinite(state.cohesion_pa) and math.isfinite(state.friction_angle_rad))
+
+
 def _default_estimator(config: PipelineConfig) -> Any:
     from .estimators.online import OnlineSoilEstimator  # raises ImportError when not installed
 
@@ -1266,24 +1299,40 @@ def _default_estimator(config: PipelineConfig) -> Any:
 # ------------------------------------------------------------------------------------------------
 # event logs for diagnostics (bounded: only the last window is kept)
 # ------------------------------------------------------------------------------------------------
+#: parts shorter than this are counted by masks (their cumulative counts would cost more than they save)
+_CUM_MIN = 64
+
+
+def _cumulative(recv: np.ndarray, flags: np.ndarray) -> np.ndarray | None:
+    """Counts of true ``flags`` before each row, with a leading 0 (shape (M + 1, ...)), or None for short
+    parts and parts whose receive times are not non-decreasing (those are counted by masks)."""
+    if recv.size < _CUM_MIN or not bool((recv[1:] >= recv[:-1]).all()):
+        return None
+    cum = np.zeros((recv.size + 1,) + flags.shape[1:], dtype=np.int64)
+    np.cumsum(flags, axis=0, out=cum[1:])
+    return cum
+
+
 class _StreamLog:
     """Receive times and acceptance of one input stream; queries are exact for any time not older
     than the trimmed part (the node trims every call, replay after its diagnostics)."""
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self.parts: deque[tuple[np.ndarray, np.ndarray]] = deque()  # (recv_ns ascending, accepted)
+        # (recv_ns ascending, accepted, cumulative accepted count with a leading 0 or None): the cumulative
+        # counts (parts longer than _CUM_MIN with non-decreasing stamps) let window() bisect instead of mask
+        self.parts: deque[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = deque()
         self.base_total = 0       # counts of trimmed parts
         self.base_accepted = 0
         self.base_last = _NO_STAMP
 
     def add(self, recv: np.ndarray, accepted: np.ndarray) -> None:
         if recv.size:
-            self.parts.append((recv, accepted))
+            self.parts.append((recv, accepted, _cumulative(recv, accepted)))
 
     def trim(self, before_ns: int) -> None:
         while len(self.parts) > 1 and int(self.parts[0][0][-1]) < before_ns:
-            recv, ok = self.parts.popleft()
+            recv, ok, _cum = self.parts.popleft()
             self.base_total += int(recv.size)
             self.base_accepted += int(np.count_nonzero(ok))
             self.base_last = max(self.base_last, int(recv[-1]))
@@ -1291,12 +1340,20 @@ class _StreamLog:
     def window(self, t0: int, t1: int) -> tuple[int, int]:
         """(messages, accepted) received in (t0, t1]."""
         n = acc = 0
-        for recv, ok in self.parts:
+        for recv, ok, cum in self.parts:
             if recv[-1] <= t0 or recv[0] > t1:
                 continue
-            m = (recv > t0) & (recv <= t1)
-            n += int(np.count_nonzero(m))
-            acc += int(np.count_nonzero(m & ok))
+            if recv.size == 1:  # inside (t0, t1] by the test above
+                n += 1
+                acc += bool(ok[0])
+            elif cum is not None:  # sorted: the selection is the slice [i0, i1)
+                i0, i1 = recv.searchsorted((t0, t1), side="right").tolist()
+                n += i1 - i0
+                acc += int(cum[i1] - cum[i0])
+            else:
+                m = (recv > t0) & (recv <= t1)
+                n += int(np.count_nonzero(m))
+                acc += int(np.count_nonzero(m & ok))
         return n, acc
 
     def totals(self, t: int) -> tuple[int, int]:
@@ -1305,10 +1362,10 @@ class _StreamLog:
 
     def last_recv_before(self, t: int) -> int:
         best = self.base_last if self.base_last <= t else _NO_STAMP
-        for recv, _ok in self.parts:
+        for recv, _ok, _cum in self.parts:
             if recv[0] > t:
                 break
-            k = int(np.searchsorted(recv, t, side="right")) - 1
+            k = int(recv.searchsorted(t, side="right")) - 1
             if k >= 0:
                 best = max(best, int(recv[k]))
         return best
@@ -1401,11 +1458,15 @@ class Pipeline:
         self._issues = _IssueLog()
         self._warn_last: dict[str, int] = {}
         self._warn_suppressed: dict[str, int] = {}
-        self._wheel_counts = deque()  # (recv_ns (M,), slip_valid (M,N), model_valid (M,N), flags (M,N))
+        # (recv_ns (M,), slip_valid (M,N), model_valid (M,N), flags (M,N), and the cumulative counts of
+        # slip_valid and model_valid (see _cumulative))
+        self._wheel_counts: deque[tuple[np.ndarray, ...]] = deque()
         self._soil_log: deque[SoilEstimateRecord] = deque()
+        self._soil_sorted = True  # receive times of _soil_log never decreased: diagnostics() may bisect
         self._soil_before: SoilEstimateRecord | None = None  # latest record trimmed from the log
         self._est_last = _NO_STAMP
         self._est_omega: tuple[np.ndarray, np.ndarray] | None = None  # (stamps, omega (K, N)): dw/dt history
+        self._rows_cache: dict[str, tuple[tuple[Any, ...], tuple[np.ndarray, ...]]] = {}  # see _carried_rows
         self._meas_any = False
         self._latest_recv = _NO_STAMP
         self._resets = 0
@@ -1444,8 +1505,8 @@ class Pipeline:
         given = layout.effort_given if effort is not None and effort.shape[1] > 0 else np.zeros(self.n, dtype=bool)
         return JointBatch(_i64(seq), _i64(stamp_ns), _i64(recv_ns), vel, eff,
                           np.full(m, int(layout.issues), dtype=np.int64),
-                          np.broadcast_to(layout.wheel_bad, (m, self.n)).copy(), layout.details,
-                          np.broadcast_to(given, (m, self.n)))
+                          np.repeat(layout.wheel_bad[None, :], m, axis=0), layout.details,
+                          np.repeat(given[None, :], m, axis=0))
 
     def _next_seq(self) -> int:
         self._seq += 1
@@ -1545,7 +1606,7 @@ class Pipeline:
         exact at any time inside it (replay); call :meth:`trim` afterwards."""
         for arr in (batch.joints.recv_ns, batch.odom.recv_ns, batch.imu.recv_ns, batch.measurements.recv_ns):
             if arr.size:
-                self._latest_recv = max(self._latest_recv, int(arr.max()))
+                self._latest_recv = max(self._latest_recv, int(arr[0]) if arr.size == 1 else int(arr.max()))
         warnings: list[WarningRecord] = []
         results: list[WheelStateBatch] = []
         soil: list[SoilEstimateRecord] = []
@@ -1572,6 +1633,11 @@ class Pipeline:
                                         (b.imu.stamp_ns, b.imu.recv_ns, b.imu.seq, self._carry.imu_last)):
             if stamps.size == 0:
                 continue
+            if stamps.size == 1:  # one message (the node): the same test on Python ints
+                if last != _NO_STAMP and last - (int(stamps[0]) or int(recv[0])) > jump:
+                    if best is None or int(seq[0]) < best[0]:
+                        best = (int(seq[0]), int(recv[0]))
+                continue
             st = np.where(stamps == 0, recv, stamps)
             prev = np.maximum.accumulate(np.concatenate([[last], st[:-1]]))
             hit = np.flatnonzero((prev != _NO_STAMP) & (prev - st > jump))
@@ -1593,6 +1659,10 @@ class Pipeline:
     def _time_filter(self, stamps: np.ndarray, recv: np.ndarray, last: int) -> tuple[np.ndarray, np.ndarray,
                                                                                    np.ndarray, np.ndarray, int]:
         """Stamps (0 -> receive time), accepted (strictly newer than all before), backwards, duplicate."""
+        if stamps.size == 1:  # one message (the node): the same comparisons on Python ints
+            s0 = int(stamps[0]) or int(recv[0])
+            return (np.array([s0], dtype=np.int64), np.array([s0 > last]), np.array([s0 < last]),
+                    np.array([s0 == last]), max(last, s0))
         unstamped = stamps == 0
         st = np.where(unstamped, recv, stamps)
         prev = np.maximum.accumulate(np.concatenate([[last], st[:-1]])) if st.size else st
@@ -1630,7 +1700,9 @@ class Pipeline:
         else:
             o_seq = o_stamp = _EMPTY_I
             o_vx = o_vy = o_wz = _EMPTY_F
-        if carry.odom is not None:
+        if carry.odom is not None and not od.seq.size:
+            o_seq, o_stamp, o_vx, o_vy, o_wz = self._carried_rows("odom", carry.odom)
+        elif carry.odom is not None:
             o_seq = np.concatenate([[-1 << 62], o_seq])
             o_stamp = np.concatenate([[carry.odom[0]], o_stamp])
             o_vx = np.concatenate([[carry.odom[1]], o_vx])
@@ -1739,36 +1811,18 @@ class Pipeline:
         load = np.maximum(load, 0.0)
 
         # sinkage and forces
-        model_slip = np.clip(slip, -1.0, 0.99)
+        model_slip = np.minimum(np.maximum(slip, -1.0), 0.99)  # = np.clip, without its wrapper's overhead
         measured = np.isfinite(meas_z) & (meas_z >= 0.0)
-        flags[measured] |= F_SINKAGE_MEASURED
-        theta = np.zeros((m, self.n))
-        dp = np.zeros((m, self.n))
-        tq = np.zeros((m, self.n))
-        success = np.ones((m, self.n), dtype=bool)
-        for members, table in self._groups:
-            ls = load[:, members].reshape(-1)
-            ss = model_slip[:, members].reshape(-1)
-            ms = measured[:, members].reshape(-1)
-            th = np.zeros(ls.size)
-            dpp = np.zeros(ls.size)
-            tqq = np.zeros(ls.size)
-            okk = np.ones(ls.size, dtype=bool)
-            ie = np.flatnonzero(~ms)
-            if ie.size:
-                r = table.solve(ls[ie], ss[ie])
-                th[ie], dpp[ie], tqq[ie], okk[ie] = r["theta_f"], r["drawbar_pull"], r["torque"], r["success"]
-            im = np.flatnonzero(ms)
-            if im.size:
-                zz = meas_z[:, members].reshape(-1)[im]
-                thm = np.arccos(np.clip(1.0 - zz / table.radius, 0.0, 1.0))  # seed 002 eq 2 at theta = 0
-                r = table.forces_at(thm, ss[im])
-                th[im], dpp[im], tqq[im] = r["theta_f"], r["drawbar_pull"], r["torque"]
-            shape = (m, members.size)
-            theta[:, members] = th.reshape(shape)
-            dp[:, members] = dpp.reshape(shape)
-            tq[:, members] = tqq.reshape(shape)
-            success[:, members] = okk.reshape(shape)
+        any_measured = bool(measured.any())
+        if any_measured:
+            flags[measured] |= F_SINKAGE_MEASURED
+        if len(self._groups) == 1 and not any_measured:
+            # one geometry, all from the equilibrium (the common case): _solve_groups without its copies
+            r = self._groups[0][1].solve(load.reshape(-1), model_slip.reshape(-1))
+            theta, dp, tq, success = (r[k].reshape(m, self.n) for k in ("theta_f", "drawbar_pull", "torque",
+                                                                         "success"))
+        else:
+            theta, dp, tq, success = self._solve_groups(load, model_slip, measured, meas_z)
         flags[~success] |= F_NO_EQUILIBRIUM
         # without motion (standstill) or without an observable slip the shear is unknown / zero
         moving = slip_valid
@@ -1787,7 +1841,8 @@ class Pipeline:
             torque_predicted_nm=_clean(tq), torque_measured_nm=torque_meas, torque_measured_valid=t_ok,
             torque_residual_nm=_clean(resid), model_valid=model_valid)
         results.append(wsb)
-        self._wheel_counts.append((recv, slip_valid, model_valid, flags))
+        self._wheel_counts.append((recv, slip_valid, model_valid, flags, _cumulative(recv, slip_valid),
+                                   _cumulative(recv, model_valid)))
 
         # per-wheel warnings
         anyflag = np.bitwise_or.reduce(flags, axis=0)
@@ -1821,47 +1876,110 @@ class Pipeline:
                 torque_est = torque_meas
                 accel_ok &= np.abs(np.where(accel_ok, wdot, 0.0)) <= c.estimator_max_wheel_accel
             use = slip_valid & model_valid & t_ok & accel_ok & (load > 0.0) & self._estimator.members[None, :]
-            cand = np.flatnonzero(use.any(axis=1))
-            period = int(c.estimator_sample_period_s * NS)
-            last = self._est_last
-            i = 0
-            while i < cand.size:
-                r = int(cand[i])
-                if last != _NO_STAMP and 0 <= int(stamp[r]) - last < period:
-                    i = max(i + 1, int(np.searchsorted(stamp[cand], last + period, side="left")))
-                    continue
-                u = use[r]
-                z = np.where(measured[r, u], meas_z[r, u], np.nan) if measured[r, u].any() else None
-                rec = self._estimator.update(int(stamp[r]), int(seq[r]), int(recv[r]), load[r, u],
-                                             torque_est[r, u], z, slip[r, u])
-                last = int(stamp[r])
-                if rec is not None:
-                    soil.append(rec)
-                    self._soil_log.append(rec)
-                i += 1
-            self._est_last = last
+            self._feed_estimator(use, stamp, seq, recv, load, torque_est, slip, measured, meas_z, soil)
+
+    def _feed_estimator(self, use: np.ndarray, stamp: np.ndarray, seq: np.ndarray, recv: np.ndarray,
+                        load: np.ndarray, torque: np.ndarray, slip: np.ndarray, measured: np.ndarray,
+                        meas_z: np.ndarray, soil: list[SoilEstimateRecord]) -> None:
+        """Estimator updates of the rows with usable wheels (``use``, (M, N)): at most one row per
+        estimator.sample_period_s (greedy on the stamps, in sample order); each gives one SoilEstimate."""
+        cand = np.flatnonzero(use.any(axis=1))
+        if cand.size == 0:
+            return
+        cand_stamp = stamp[cand]  # ascending (accepted joint stamps are strictly increasing)
+        cand_meas = (measured[cand] & use[cand]).any(axis=1).tolist()
+        cand_all = use[cand].all(axis=1).tolist()  # every wheel used: a row view instead of a mask copy
+        cand_l, stamp_l = cand.tolist(), cand_stamp.tolist()
+        period = int(self.config.estimator_sample_period_s * NS)
+        last = self._est_last
+        i = 0
+        while i < len(cand_l):
+            r, t = cand_l[i], stamp_l[i]
+            if last != _NO_STAMP and 0 <= t - last < period:
+                i = max(i + 1, int(cand_stamp.searchsorted(last + period, side="left")))
+                continue
+            u = slice(None) if cand_all[i] else use[r]
+            z = np.where(measured[r, u], meas_z[r, u], np.nan) if cand_meas[i] else None
+            rec = self._estimator.update(t, int(seq[r]), int(recv[r]), load[r, u], torque[r, u], z, slip[r, u])
+            last = t
+            if rec is not None:
+                soil.append(rec)
+                if self._soil_log and rec.recv_ns < self._soil_log[-1].recv_ns:
+                    self._soil_sorted = False
+                self._soil_log.append(rec)
+            i += 1
+        self._est_last = last
+
+    def _solve_groups(self, load: np.ndarray, model_slip: np.ndarray, measured: np.ndarray,
+                      meas_z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Entry angle, drawbar pull, torque and success (M, N) per wheel geometry: the sinkage equilibrium, or
+        the forces at the measured sinkage where one is given."""
+        m = load.shape[0]
+        theta = np.zeros((m, self.n))
+        dp = np.zeros((m, self.n))
+        tq = np.zeros((m, self.n))
+        success = np.ones((m, self.n), dtype=bool)
+        for members, table in self._groups:
+            ls = load[:, members].reshape(-1)
+            ss = model_slip[:, members].reshape(-1)
+            ms = measured[:, members].reshape(-1)
+            th = np.zeros(ls.size)
+            dpp = np.zeros(ls.size)
+            tqq = np.zeros(ls.size)
+            okk = np.ones(ls.size, dtype=bool)
+            ie = np.flatnonzero(~ms)
+            if ie.size:
+                r = table.solve(ls[ie], ss[ie])
+                th[ie], dpp[ie], tqq[ie], okk[ie] = r["theta_f"], r["drawbar_pull"], r["torque"], r["success"]
+            im = np.flatnonzero(ms)
+            if im.size:
+                zz = meas_z[:, members].reshape(-1)[im]
+                thm = np.arccos(np.clip(1.0 - zz / table.radius, 0.0, 1.0))  # seed 002 eq 2 at theta = 0
+                r = table.forces_at(thm, ss[im])
+                th[im], dpp[im], tqq[im] = r["theta_f"], r["drawbar_pull"], r["torque"]
+            shape = (m, members.size)
+            theta[:, members] = th.reshape(shape)
+            dp[:, members] = dpp.reshape(shape)
+            tq[:, members] = tqq.reshape(shape)
+            success[:, members] = okk.reshape(shape)
+        return theta, dp, tq, success
+
+    def _carried_rows(self, kind: str, value: tuple[Any, ...]) -> tuple[np.ndarray, ...]:
+        """The carried latest odometry / tilt ``value`` (stamp, then floats) as the one-row arrays (seq before
+        every message, stamp, values...) that a batch without such messages uses; cached while ``value`` is
+        the same object (the carry replaces it on every change) and read-only."""
+        hit = self._rows_cache.get(kind)
+        if hit is not None and hit[0] is value:
+            return hit[1]
+        rows = (np.array([-1 << 62], dtype=np.int64), np.array([value[0]], dtype=np.int64),
+                *(np.array([v]) for v in value[1:]))
+        for a in rows:
+            a.flags.writeable = False
+        self._rows_cache[kind] = (value, rows)
+        return rows
 
     def _wheel_accel(self, stamp: np.ndarray, omega: np.ndarray, w_ok: np.ndarray) -> np.ndarray:
         """dw/dt [rad/s^2] of each row (M, N): backward difference to the latest earlier sample at least
         estimator.accel_window_s older (this call's rows and the carried history); NaN where unknown."""
         window = int(self.config.estimator_accel_window_s * NS)
         om = np.where(w_ok, omega, np.nan)
+        # history must be in stamp order for the search; rows out of order get NaN (unknown). The carried
+        # history is in order (kept so below), so the new rows and the junction decide
+        mono = stamp.size < 2 or bool((stamp[1:] >= stamp[:-1]).all())
         if self._est_omega is not None:
-            hs = np.concatenate([self._est_omega[0], stamp])
-            ho = np.concatenate([self._est_omega[1], om])
+            h_stamp, h_omega = self._est_omega
+            mono = mono and (h_stamp.size == 0 or stamp.size == 0 or int(h_stamp[-1]) <= int(stamp[0]))
+            hs = np.concatenate([h_stamp, stamp])
+            ho = np.concatenate([h_omega, om])
         else:
             hs, ho = stamp, om
-        # history must be in stamp order for the search; rows out of order get NaN (unknown)
-        mono = bool(np.all(np.diff(hs) >= 0)) if hs.size > 1 else True
         wdot = np.full(om.shape, np.nan)
         if mono and hs.size:
-            k = np.searchsorted(hs, stamp - window, side="right") - 1
-            okk = k >= 0
+            k = hs.searchsorted(stamp - window, side="right") - 1
             kk = np.maximum(k, 0)
             dt = (stamp - hs[kk]) * 1e-9
-            with np.errstate(invalid="ignore", divide="ignore"):
-                d = (om - ho[kk]) / dt[:, None]
-            wdot = np.where((okk & (dt > 0.0))[:, None], d, np.nan)
+            # only where the difference is defined: no division by dt <= 0, hence no floating-point warnings
+            np.divide(om - ho[kk], dt[:, None], out=wdot, where=((k >= 0) & (dt > 0.0))[:, None])
         keep = hs >= (hs[-1] - 2 * window) if hs.size else np.zeros(0, dtype=bool)
         self._est_omega = (hs[keep], ho[keep]) if mono else (stamp[-1:], om[-1:])
         return wdot
@@ -1874,8 +1992,7 @@ class Pipeline:
         if n == 0:
             if carry.tilt is None:
                 return _EMPTY_I, _EMPTY_I, _EMPTY_F, _EMPTY_F
-            return (np.array([-1 << 62], dtype=np.int64), np.array([carry.tilt[0]], dtype=np.int64),
-                    np.array([carry.tilt[1]]), np.array([carry.tilt[2]]))
+            return self._carried_rows("tilt", carry.tilt)
         st, tok, back, dup, carry.imu_last = self._time_filter(ib.stamp_ns, ib.recv_ns, carry.imu_last)
         roll = np.zeros(n)
         pitch = np.zeros(n)
@@ -2020,6 +2137,55 @@ class Pipeline:
             self._soil_before = self._soil_log.popleft()
 
     # ------------------------------------------------------------------------------ diagnostics
+    def _wheel_window(self, t0: int, t1: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """Joint-state samples received in (t0, t1], and per wheel (N,): slip-valid and model-valid counts and
+        the OR of the flags. Sorted parts are sliced by bisection, single samples gathered, others masked."""
+        n = self.n
+        cnt = 0
+        sv = np.zeros(n, dtype=np.int64)
+        mv = np.zeros(n, dtype=np.int64)
+        fl = np.zeros(n, dtype=np.int64)
+        singles: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        for r, s_ok, m_ok, flags, cum_s, cum_m in self._wheel_counts:
+            if not (r.size and int(r[-1]) > t0 and int(r[0]) <= t1):
+                continue
+            if r.size == 1:  # inside the window by the test above
+                singles.append((s_ok, m_ok, flags))
+            elif cum_s is not None and cum_m is not None:
+                i0, i1 = r.searchsorted((t0, t1), side="right").tolist()
+                if i1 > i0:
+                    cnt += i1 - i0
+                    sv += cum_s[i1] - cum_s[i0]
+                    mv += cum_m[i1] - cum_m[i0]
+                    fl |= np.bitwise_or.reduce(flags[i0:i1], axis=0)
+            else:
+                sel = (r > t0) & (r <= t1)
+                if sel.any():
+                    cnt += int(np.count_nonzero(sel))
+                    sv += np.count_nonzero(s_ok[sel], axis=0)
+                    mv += np.count_nonzero(m_ok[sel], axis=0)
+                    fl |= np.bitwise_or.reduce(flags[sel], axis=0)
+        if singles:
+            s_all, m_all, f_all = (np.concatenate(a) for a in zip(*singles))
+            cnt += len(singles)
+            sv += np.count_nonzero(s_all, axis=0)
+            mv += np.count_nonzero(m_all, axis=0)
+            fl |= np.bitwise_or.reduce(f_all, axis=0)
+        return cnt, sv, mv, fl
+
+    def _latest_soil(self, now_ns: int) -> SoilEstimateRecord | None:
+        """The soil record before the first one received after ``now_ns`` (else the last trimmed one)."""
+        log = self._soil_log
+        if self._soil_sorted:
+            k = bisect.bisect_right(log, now_ns, key=_recv_of)
+            return log[k - 1] if k else self._soil_before
+        est = self._soil_before
+        for rec in log:
+            if rec.recv_ns > now_ns:
+                break
+            est = rec
+        return est
+
     def diagnostics(self, now_ns: int) -> DiagnosticsRecord:
         """Diagnostics over the window (now - diagnostics.period_s, now]: input rates, staleness,
         issues, per-wheel health and estimator health."""
@@ -2076,27 +2242,17 @@ class Pipeline:
                  ("accepted_rate_hz", f"{acc / c.diagnostics_period_s:.2f}"), ("age_s", f"{age:.3f}"),
                  ("received_total", str(total)), ("accepted_total", str(acc_total)))
                 + tuple((k.split(".", 1)[1] + "_total", str(self._issues.total(k, now_ns))) for k in mine)))
-        # wheels
-        recent = [(r, sv, mv, fl) for r, sv, mv, fl in self._wheel_counts if r.size and int(r[-1]) > t0
-                  and int(r[0]) <= now_ns]
+        # wheels (counts of all wheels at once)
+        cnt, sv_n, mv_n, fl_n = self._wheel_window(t0, now_ns)
         for i, wname in enumerate(self.names):
-            cnt = sv = mv = 0
-            fl_or = 0
-            for r, s_ok, m_ok, fl in recent:
-                sel = (r > t0) & (r <= now_ns)
-                cnt += int(np.count_nonzero(sel))
-                sv += int(np.count_nonzero(s_ok[sel, i]))
-                mv += int(np.count_nonzero(m_ok[sel, i]))
-                if sel.any():
-                    fl_or |= int(np.bitwise_or.reduce(fl[sel, i]))
+            sv, mv, fl_or = int(sv_n[i]), int(mv_n[i]), int(fl_n[i])
             bad = [name for bit, name, _t in _WARN_WHEEL_FLAGS if fl_or & bit]
-            states = [f.name.lower() for f in (WheelFlag.NO_ODOMETRY, WheelFlag.STALE_ODOMETRY, WheelFlag.STANDSTILL,
-                                               WheelFlag.NO_TILT, WheelFlag.NO_TORQUE) if fl_or & f]
+            states = [name for bit, name in _STATE_WHEEL_FLAGS if fl_or & bit]
             if cnt == 0:
                 level, msg = STALE, "no joint-state samples in the window"
             elif bad:
                 level, msg = WARN, "; ".join(bad)
-            elif sv == 0 and fl_or & (WheelFlag.NO_ODOMETRY | WheelFlag.STALE_ODOMETRY):
+            elif sv == 0 and fl_or & (F_NO_ODOMETRY | F_STALE_ODOMETRY):
                 level, msg = WARN, "slip unobservable (no fresh odometry)"
             else:
                 level, msg = OK, "ok" if not states else "ok (" + ", ".join(states) + ")"
@@ -2105,11 +2261,7 @@ class Pipeline:
                 (("samples", str(cnt)), ("slip_valid_fraction", f"{sv / cnt:.3f}" if cnt else "0"),
                  ("model_valid_fraction", f"{mv / cnt:.3f}" if cnt else "0"), ("flags", str(fl_or)))))
         # estimator
-        est = self._soil_before
-        for rec in self._soil_log:
-            if rec.recv_ns > now_ns:
-                break
-            est = rec
+        est = self._latest_soil(now_ns)
         if self._estimator.impl is None:
             level = OK if not c.estimator_enabled else WARN
             statuses.append(DiagnosticStatusRecord("terramech: soil estimator", level,
@@ -2137,9 +2289,13 @@ class Pipeline:
         return DiagnosticsRecord(int(now_ns), tuple(statuses))
 
 
+def _recv_of(rec: SoilEstimateRecord) -> int:
+    return rec.recv_ns
+
+
 def _clean(a: np.ndarray) -> np.ndarray:
     """Never NaN/Inf in outputs (defensive: inputs are already masked)."""
-    if np.all(np.isfinite(a)):
+    if np.isfinite(a).all():
         return a
     return np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
 

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -421,6 +422,14 @@ def iagnemma_regression(
     )
 
 
+@lru_cache(maxsize=8)
+def _triangle_nodes(n: int) -> tuple[tuple[tuple[float, float, float], ...], ...]:
+    """Gauss-Legendre nodes u, weights w on [0, 1] with the unit triangle's value there: (u, w, u) on the
+    rising side [0, theta_m], (u, w, 1 - u) on the falling side [theta_m, theta_1]."""
+    u, w = unit_nodes_list(n)
+    return tuple(zip(u, w, u)), tuple((ui, wi, 1.0 - ui) for ui, wi in zip(u, w))
+
+
 def regression_row(
     load: float,
     torque: float,
@@ -468,15 +477,16 @@ def regression_row(
         j = r * ((t1 - tm) - q * (sin_1 - sin_m))
         kappa = math.copysign(-math.expm1(-abs(j) / k_shear), j)
         return kappa, kappa * sigma_m, tau_m
-    u, wu = unit_nodes_list(int(n_nodes))
+    rising, falling = _triangle_nodes(int(n_nodes))
+    sin, expm1, copysign = math.sin, math.expm1, math.copysign  # local names: this loop runs per sample
     k_c = h_c = k_s = h_s = 0.0
-    for lo, span, rising in ((0.0, tm, True), (tm, t1 - tm, False)):
-        for ui, wi in zip(u, wu):
+    for lo, span, nodes in ((0.0, tm, rising), (tm, t1 - tm, falling)):
+        for ui, wi, hat in nodes:
             th = lo + span * ui
-            sin_t = math.sin(th)
+            sin_t = sin(th)
             j = r * ((t1 - th) - q * (sin_1 - sin_t))
-            kw = math.copysign(-math.expm1(-abs(j) / k_shear), j) * span * wi
-            khw = kw * (ui if rising else 1.0 - ui)
+            kw = copysign(-expm1(-abs(j) / k_shear), j) * span * wi
+            khw = kw * hat
             k_c += kw
             h_c += khw
             k_s += kw * sin_t

@@ -385,19 +385,23 @@ class OnlineSoilEstimator:
         (one state instead of one per sample). Missing sinkages are inferred vectorised, so with
         ``sinkage_inference="equilibrium"`` the whole batch uses the c, phi estimate from its start."""
         self._last_note = ""
-        w = self._vector("load", load)
-        s = self._vector("slip", slip, w.size)
-        t = None if torque is None else self._vector("torque", torque, w.size)
-        dp = None if drawbar_pull is None else self._vector("drawbar_pull", drawbar_pull, w.size)
-        bad = (s < -1.0) | (s > 1.0)
-        if np.any(bad):
-            raise ValueError(f"slip must lie in [-1, 1], got {float(s[bad][0])!r}")
+        # arrays for the vectorised sinkage inference, Python floats for the per-sample updates (numpy's
+        # per-call overhead would dominate a few samples)
+        w, wl = self._vector("load", load)
+        size = w.size
+        s, sl = self._vector("slip", slip, size)
+        tl = [None] * size if torque is None else self._vector("torque", torque, size)[1]
+        dl = [None] * size if drawbar_pull is None else self._vector("drawbar_pull", drawbar_pull, size)[1]
+        for si in sl:
+            if not -1.0 <= si <= 1.0:  # finite (checked above)
+                raise ValueError(f"slip must lie in [-1, 1], got {si!r}")
         inferred = sinkage is None
-        z = self._infer_sinkage(w, s) if inferred else self._vector("sinkage", sinkage, w.size)
-        zl = [None] * w.size if z is None else z.tolist()
-        tl = [None] * w.size if t is None else t.tolist()
-        dl = [None] * w.size if dp is None else dp.tolist()
-        for wi, ti, zi, si, di in zip(w.tolist(), tl, zl, s.tolist(), dl):
+        if inferred:
+            z = self._infer_sinkage(w, s)
+            zl = [None] * size if z is None else z.tolist()
+        else:
+            zl = self._vector("sinkage", sinkage, size)[1]
+        for wi, ti, zi, si, di in zip(wl, tl, zl, sl, dl):
             if self._absorb(wi, ti, zi, si, inferred) and zi is not None:
                 self._update_k_sigma(wi, zi, si, di)
         return self.state()
@@ -473,16 +477,20 @@ class OnlineSoilEstimator:
         return v
 
     @staticmethod
-    def _vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
-        arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(
-                f"{name} must be finite (use None for 'not measured'), "
-                f"got {float(arr[~np.isfinite(arr)][0])!r}"
-            )
+    def _vector(name: str, value: Any, size: int | None = None) -> tuple[np.ndarray, list[float]]:
+        """``value`` as a flat float array and as a list of Python floats; ValueError naming ``name`` for
+        the first non-finite value, or when the size is not ``size``."""
+        if type(value) is np.ndarray and value.ndim == 1 and value.dtype == np.float64:
+            arr = value  # the pipeline's case: no conversion needed
+        else:
+            arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        values = arr.tolist()
+        for v in values:
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite (use None for 'not measured'), got {v!r}")
         if size is not None and arr.size != size:
             raise ValueError(f"{name} must have {size} values, got {arr.size}")
-        return arr
+        return arr, values
 
     # ------------------------------------------------------------------------------------------
     def state(self) -> SoilEstimateState:

@@ -223,6 +223,8 @@ class RecursiveLeastSquares:
                 trace += P[i][i]
             if trace > self.max_covariance_trace:
                 lam = 1.0  # anti-windup: no forgetting while the covariance is this large
+        if n == 2:  # unrolled (the online c/phi estimator): the same operations in the same order
+            return self._update_2(phi[0], phi[1], y, lam)
         pphi = []
         q = 0.0
         e = y
@@ -250,6 +252,45 @@ class RecursiveLeastSquares:
                 pp = pi * phi[j]
                 ri[j] = lam * ri[j] + pp
                 r2i[j] = lam2 * r2i[j] + pp
+        self._J = lam * self._J + e * e * lam / denom
+        self._neff = lam * self._neff + 1.0
+        self._count += 1
+        return e
+
+    def _update_2(self, f0: float, f1: float, y: float, lam: float) -> float:
+        """:meth:`update` for n = 2 without loops (bit-identical: each sum starts from 0.0 and adds the terms
+        in the loop's order); returns the a-priori residual."""
+        x, P, R, R2 = self._x, self._P, self._R, self._R2
+        p0, p1 = P
+        g0 = 0.0 + p0[0] * f0 + p0[1] * f1  # P phi
+        g1 = 0.0 + p1[0] * f0 + p1[1] * f1
+        q = 0.0 + f0 * g0 + f1 * g1
+        e = y - f0 * x[0] - f1 * x[1]
+        denom = lam + q
+        if self._neff > 3.0 and self._J > 0.0:
+            s2 = self._J / (self._neff - 2)
+            self._nis = 0.9 * self._nis + 0.1 * (e * e / (s2 * (1.0 + q / lam)))
+        inv_lam = 1.0 / lam
+        lam2 = lam * lam
+        r0, r1, s0, s1 = R[0], R[1], R2[0], R2[1]
+        k0 = g0 / denom
+        x[0] += k0 * e
+        p0[0] = (p0[0] - k0 * g0) * inv_lam
+        p0[1] = (p0[1] - k0 * g1) * inv_lam
+        pp00, pp01 = f0 * f0, f0 * f1
+        r0[0] = lam * r0[0] + pp00
+        r0[1] = lam * r0[1] + pp01
+        s0[0] = lam2 * s0[0] + pp00
+        s0[1] = lam2 * s0[1] + pp01
+        k1 = g1 / denom
+        x[1] += k1 * e
+        p1[0] = (p1[0] - k1 * g0) * inv_lam
+        p1[1] = (p1[1] - k1 * g1) * inv_lam
+        pp10, pp11 = f1 * f0, f1 * f1
+        r1[0] = lam * r1[0] + pp10
+        r1[1] = lam * r1[1] + pp11
+        s1[0] = lam2 * s1[0] + pp10
+        s1[1] = lam2 * s1[1] + pp11
         self._J = lam * self._J + e * e * lam / denom
         self._neff = lam * self._neff + 1.0
         self._count += 1

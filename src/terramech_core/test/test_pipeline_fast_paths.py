@@ -1,0 +1,163 @@
+"""The pipeline's and the online estimator's fast paths give exactly what the plain formulas give.
+
+The diagnostics windows (bisection on sorted parts, gathering single samples, masks otherwise), the
+unrolled two-parameter RLS step, the default estimator's record conversion and the estimator's input
+checks are compared with straightforward reference implementations (bit for bit, no tolerances).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from terramech_core.estimators.online import OnlineSoilEstimator
+from terramech_core.estimators.rls import RecursiveLeastSquares
+from terramech_core.pipeline import (
+    _NO_STAMP,
+    Pipeline,
+    PipelineConfig,
+    _cumulative,
+    _online_record,
+    _soil_record,
+    _StreamLog,
+)
+
+GRANITE = {
+    "wheels.names": ["fl", "fr", "rl", "rr"], "wheels.x": [0.2125, 0.2125, -0.2125, -0.2125],
+    "wheels.y": [0.295, -0.295, 0.295, -0.295], "wheels.radius": [0.0965], "wheels.width": [0.128],
+    "vehicle.mass_kg": 43.1, "vehicle.com_z": 0.06, "model.soil_preset": "dry_sand",
+}
+
+
+def _parts(rng: np.random.Generator) -> list[np.ndarray]:
+    """Receive-time parts of every kind: long sorted (with repeats), long unsorted, short, single."""
+    long_sorted = np.sort(rng.integers(0, 1000, 300))
+    long_unsorted = rng.integers(1000, 2000, 200)
+    short = np.sort(rng.integers(2000, 2100, 10))
+    singles = [np.array([t]) for t in (2100, 2100, 2150, 2300)]
+    return [long_sorted, long_unsorted, short, *singles, np.sort(rng.integers(2300, 3000, 100))]
+
+
+def test_stream_log_window_equals_masks() -> None:
+    rng = np.random.default_rng(3)
+    log = _StreamLog("x")
+    parts = _parts(rng)
+    oks = [rng.random(p.size) < 0.7 for p in parts]
+    for p, ok in zip(parts, oks):
+        log.add(p.astype(np.int64), ok)
+    assert any(c is not None for _r, _o, c in log.parts)  # the bisection path is exercised
+    for t0, t1 in [(-1, 3000), (100, 500), (500, 1500), (1999, 2100), (2100, 2150), (2099, 2300), (5, 5),
+                   (2500, 100), (_NO_STAMP, 2200)]:
+        n = acc = 0
+        for p, ok in zip(parts, oks):
+            if p[-1] <= t0 or p[0] > t1:  # the parts' filter (the log assumes ascending receive times)
+                continue
+            m = (p > t0) & (p <= t1)
+            n += int(m.sum())
+            acc += int((m & ok).sum())
+        assert log.window(t0, t1) == (n, acc)
+
+
+def test_wheel_window_equals_masks() -> None:
+    rng = np.random.default_rng(4)
+    pipe = Pipeline(PipelineConfig.from_parameters(GRANITE))
+    parts = _parts(rng)
+    data = []
+    for p in parts:
+        r = p.astype(np.int64)
+        sv, mv = rng.random((r.size, 4)) < 0.6, rng.random((r.size, 4)) < 0.8
+        fl = rng.integers(0, 1 << 13, (r.size, 4))
+        data.append((r, sv, mv, fl))
+        pipe._wheel_counts.append(  # as _segment appends them
+            (r, sv, mv, fl, _cumulative(r, sv), _cumulative(r, mv)))
+    for t0, t1 in [(-1, 3000), (100, 500), (500, 1500), (1999, 2100), (2099, 2300), (5, 5), (2500, 100)]:
+        cnt, sv_n, mv_n, fl_n = 0, np.zeros(4, np.int64), np.zeros(4, np.int64), np.zeros(4, np.int64)
+        for r, sv, mv, fl in data:
+            if not (r[-1] > t0 and r[0] <= t1):
+                continue
+            m = (r > t0) & (r <= t1)
+            cnt += int(m.sum())
+            sv_n += sv[m].sum(axis=0)
+            mv_n += mv[m].sum(axis=0)
+            if m.any():
+                fl_n |= np.bitwise_or.reduce(fl[m], axis=0)
+        got = pipe._wheel_window(t0, t1)
+        assert got[0] == cnt
+        for a, b in zip(got[1:], (sv_n, mv_n, fl_n)):
+            np.testing.assert_array_equal(a, b)
+
+
+def _reference_rls_step(rls: RecursiveLeastSquares, phi: list[float], y: float) -> None:
+    """The general n-parameter loop of RecursiveLeastSquares.update (module doc formulas)."""
+    n = rls.n_params
+    x, P, R, R2 = rls._x, rls._P, rls._R, rls._R2
+    lam = rls.forgetting
+    if lam < 1.0:
+        trace = 0.0
+        for i in range(n):
+            trace += P[i][i]
+        if trace > rls.max_covariance_trace:
+            lam = 1.0
+    pphi, q, e = [], 0.0, y
+    for i in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += P[i][k] * phi[k]
+        pphi.append(acc)
+        q += phi[i] * acc
+        e -= phi[i] * x[i]
+    denom = lam + q
+    if rls._neff > n + 1.0 and rls._J > 0.0:
+        s2 = rls._J / (rls._neff - n)
+        rls._nis = 0.9 * rls._nis + 0.1 * (e * e / (s2 * (1.0 + q / lam)))
+    for i in range(n):
+        gi = pphi[i] / denom
+        x[i] += gi * e
+        for j in range(n):
+            P[i][j] = (P[i][j] - gi * pphi[j]) * (1.0 / lam)
+            R[i][j] = lam * R[i][j] + phi[i] * phi[j]
+            R2[i][j] = lam * lam * R2[i][j] + phi[i] * phi[j]
+    rls._J = lam * rls._J + e * e * lam / denom
+    rls._neff = lam * rls._neff + 1.0
+    rls._count += 1
+
+
+@pytest.mark.parametrize("forgetting", [1.0, 0.98])
+def test_two_parameter_rls_step_is_the_general_loop(forgetting: float) -> None:
+    rng = np.random.default_rng(5)
+    fast = RecursiveLeastSquares(2, forgetting=forgetting, initial_covariance=1e4, max_covariance_trace=2e4)
+    ref = RecursiveLeastSquares(2, forgetting=forgetting, initial_covariance=1e4, max_covariance_trace=2e4)
+    for _ in range(300):
+        phi = [float(v) for v in rng.normal(size=2)]
+        y = float(phi[0] * 1.5 - phi[1] * 0.3 + 0.01 * rng.normal())
+        fast.update(phi, y)
+        _reference_rls_step(ref, phi, y)
+        for name in ("_x", "_P", "_R", "_R2", "_J", "_neff", "_nis", "_count"):
+            assert getattr(fast, name) == getattr(ref, name), name
+
+
+def test_online_record_equals_generic_record() -> None:
+    est = OnlineSoilEstimator(0.0965, 0.128, 0.025, pressure_sinkage=None)
+    rng = np.random.default_rng(6)
+    states = [est.state()]
+    for _ in range(60):
+        st = est.update_many(rng.uniform(80, 120, 4), rng.uniform(1, 4, 4), rng.uniform(0.005, 0.02, 4),
+                             rng.uniform(0.05, 0.4, 4))
+        states.append(st)
+    for st in states:
+        assert _online_record(st, 7, 8, 9) == _soil_record(st, 7, 8, 9)
+
+
+def test_update_many_input_errors_unchanged() -> None:
+    est = OnlineSoilEstimator(0.0965, 0.128, 0.025)
+    with pytest.raises(ValueError, match=r"load must be finite .* got nan"):
+        est.update_many([100.0, math.nan], [1.0, 1.0], [0.01, 0.01], [0.1, 0.1])
+    with pytest.raises(ValueError, match=r"torque must be finite .* got inf"):
+        est.update_many([100.0], [math.inf], [0.01], [0.1])
+    with pytest.raises(ValueError, match=r"slip must have 2 values, got 1"):
+        est.update_many([100.0, 90.0], None, None, [0.1])
+    with pytest.raises(ValueError, match=r"slip must lie in \[-1, 1\], got 1.5"):
+        est.update_many(np.array([100.0, 90.0]), None, None, np.array([0.1, 1.5]))
+    assert est.state().sample_count == 0
