@@ -5,7 +5,7 @@
 # the wheel's normal load is vehicle.mass_kg * g (set it to the load the carriage puts on the wheel),
 # there is no IMU (level soil bin).
 # Start:   terramech_node --ros-args --params-file config/cmu_testbed.yaml
-terramech_node:
+/**/terramech_node:
   ros__parameters:
     wheels:
       names: [wheel]

@@ -4,7 +4,7 @@
 # Start:   terramech_node --ros-args --params-file config/granite.yaml
 # Replay:  terramech replay BAG --config config/granite.yaml --out DIR
 # Every parameter is described in config/template.yaml.
-terramech_node:
+/**/terramech_node:
   ros__parameters:
     use_sim_time: false
     wheels:

@@ -3,7 +3,7 @@
 # terramech replay reads the same file (--config FILE). Values in SI units. Parameters marked
 # [run time] can be changed while the node runs (ros2 param set); the others are read-only.
 # Integers are accepted where a double is expected.
-terramech_node:                                  # the node's name (or "/**" for any node)
+/**/terramech_node:   # node "terramech_node" in any namespace (a launch namespace keeps the file valid); "/**" = any node
   ros__parameters:
     use_sim_time: false                          # standard ROS parameter: take time from /clock
     wheels:                                      # parallel lists, one entry per wheel

@@ -24,7 +24,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
-from terramech_core.pipeline import flatten_parameters
+from terramech_core.pipeline import read_params_file
 from terramech_msgs.msg import SoilEstimate, WheelMeasurement, WheelTerrainState
 
 RELIABLE = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
@@ -32,10 +32,8 @@ RELIABLE = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliabilit
 
 
 def params_from_file(path: Path) -> dict[str, Any]:
-    import yaml
-
-    data = yaml.safe_load(Path(path).read_text())
-    return flatten_parameters(data["terramech_node"]["ros__parameters"])
+    """The node's flat parameters of a params file, as the pipeline reads them."""
+    return read_params_file(path)[0]
 
 
 def stamp(t_ns: int) -> Time:

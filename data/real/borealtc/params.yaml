@@ -6,7 +6,7 @@
 # measurement). There is no odometry: slip is unobservable, the node says so and keeps serving loads
 # and static sinkage.
 #   terramech replay data/real/borealtc/sandy_loam_01 --config data/real/borealtc/params.yaml --out OUT
-terramech_node:
+/**/terramech_node:
   ros__parameters:
     wheels:
       names: [fl, fr, rl, rr]

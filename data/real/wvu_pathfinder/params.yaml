@@ -6,7 +6,7 @@
 # Odometry (/odom) is GPS-derived (see SOURCE.md); its speed noise at standstill is ~0.1 m/s, hence
 # the standstill threshold of 0.15 m/s.
 #   terramech replay data/real/wvu_pathfinder/s5t1 --config data/real/wvu_pathfinder/params.yaml --out OUT
-terramech_node:
+/**/terramech_node:
   ros__parameters:
     wheels:
       names: [fl, fr, rl, rr]

@@ -571,7 +571,7 @@ class PipelineConfig:
 
     @classmethod
     def from_params_file(cls, path: str | Path, node_name: str = "terramech_node") -> PipelineConfig:
-        """Read a ROS 2 params file (``<node>: ros__parameters: ...`` or ``/**: ros__parameters``)."""
+        """Read a ROS 2 params file (``/**/<node>:``, ``<node>:`` or ``/**:`` with ``ros__parameters``)."""
         return cls.from_parameters(*read_params_file(path, node_name))
 
 
@@ -591,7 +591,8 @@ def read_params_file(path: str | Path, node_name: str = "terramech_node") -> tup
         raise PipelineConfigError(f"{p}: a params file maps node names to {{ros__parameters: ...}}")
     merged: dict[str, Any] = {}
     found = False
-    for key in ("/**", node_name, "/" + node_name.lstrip("/")):
+    # merged in this order, a later section overriding an earlier one: wildcards first, the exact name last
+    for key in ("/**", "/**/" + node_name.lstrip("/"), node_name, "/" + node_name.lstrip("/")):
         section = data.get(key)
         if section is None:
             continue
@@ -603,7 +604,7 @@ def read_params_file(path: str | Path, node_name: str = "terramech_node") -> tup
         merged.update(flatten_parameters(params))
         found = True
     if not found:
-        raise PipelineConfigError(f"{p}: no section {node_name!r} or '/**' with ros__parameters "
+        raise PipelineConfigError(f"{p}: no section '/**/{node_name}', {node_name!r} or '/**' with ros__parameters "
                                   f"(found {sorted(map(str, data))})")
     return merged, p.parent
 

@@ -1,7 +1,7 @@
 """Offline replay of a rover bag through the node's pipeline.
 
 ``terramech replay BAG --config PARAMS.yaml --out DIR`` reads the node parameter file (the same
-``terramech_node: ros__parameters:`` file the node takes), builds the very same
+``/**/terramech_node: ros__parameters:`` file the node takes), builds the very same
 :class:`terramech_core.pipeline.Pipeline` the node builds, streams the bag through it in chunks
 (:mod:`terramech_ros.bag_reader`; memory bounded) and writes to DIR:
 

@@ -13,7 +13,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "DIR/output_bag (the node's output topics), DIR/wheel_<name>.csv, DIR/soil_estimate.csv, "
                     "PNG plots and DIR/summary.json.")
     p.add_argument("bag", help="rosbag2 directory (or its .mcap/.db3 file) or ROS 1 .bag")
-    p.add_argument("--config", required=True, help="node parameter file (terramech_node: ros__parameters: ...)")
+    p.add_argument("--config", required=True, help="node parameter file (/**/terramech_node: ros__parameters: ...)")
     p.add_argument("--out", required=True, help="output directory (must not hold an earlier output_bag/)")
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="output bag storage (default mcap)")
     p.add_argument("--no-bag", action="store_true", help="do not write the output bag")
