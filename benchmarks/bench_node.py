@@ -9,8 +9,8 @@
    (mcap, CSV), (c) (a) without the online estimator. Figures: bag seconds per wall second (x real
    time). Target: >= 500x.
 3. Memory over a 1-hour replay: a synthetic 1-hour bag in a temporary directory, replayed with all
-   outputs; VmRSS from /proc/self/status sampled after every chunk. Flat = the last value is within a
-   few MB of the value after the first minutes.
+   outputs; VmRSS (this process plus the output-writer child) sampled after every chunk. Flat = the last
+   value is within a few MB of the value after the first minutes.
 
     source scripts/env.sh && python3 benchmarks/bench_node.py            # all
     python3 benchmarks/bench_node.py --only replay --replay-seconds 600  # parts: node, replay, memory
@@ -32,12 +32,22 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 
-def rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
+def rss_mb(pid: int | str = "self") -> float:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:  # the process has ended
+        return 0.0
     return float("nan")
+
+
+def rss_with_children_mb() -> float:
+    """VmRSS of this process plus its live child processes (replay's output writer)."""
+    import multiprocessing
+
+    return rss_mb() + sum(rss_mb(c.pid) for c in multiprocessing.active_children() if c.pid)
 
 
 def pct(values: list[float], q: float) -> float:
@@ -166,7 +176,27 @@ def bench_replay(seconds: float, tmp: Path) -> list[dict[str, float]]:
                      "joint_samples": s["messages_read"]["joint_states"]})
         shutil.rmtree(out, ignore_errors=True)
     rows.append({"case": "bag generation", "wall_s": gen})
+    rows.append({"case": "reading + decoding only (BagReader.chunks)", "wall_s": _time_reading(bag, params)})
     return rows
+
+
+def _time_reading(bag: Path, params: Path) -> float:
+    """Wall time of reading and decoding the bag into the pipeline's input arrays, best of 3."""
+    from terramech_ros.bag_reader import BagReader
+    from terramech_ros.replay import load_config
+
+    _cfg, p = load_config(params)
+    topics = {k: p[f"topics.{k}"] for k in ("joint_states", "odom", "imu", "wheel_measurements")}
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        reader = BagReader(bag, topics, chunk_messages=10000)
+        reader.open()
+        for _chunk in reader.chunks():
+            pass
+        reader.close()
+        best = min(best, time.perf_counter() - t)
+    return best
 
 
 # ---------------------------------------------------------------------------------------- memory
@@ -185,7 +215,7 @@ def bench_memory(seconds: float, tmp: Path) -> dict[str, object]:
     t0 = time.perf_counter()
 
     def on_chunk(_res):
-        samples.append((time.perf_counter() - t0, rss_mb()))
+        samples.append((time.perf_counter() - t0, rss_with_children_mb()))
 
     rss0 = rss_mb()
     res = replay(bag, params, tmp / "out", progress=False, plots=True, on_chunk=on_chunk)
@@ -209,6 +239,8 @@ def main() -> int:
     ap.add_argument("--memory-seconds", type=float, default=3600.0)
     args = ap.parse_args()
     parts = args.only or ["node", "replay", "memory"]
+    # a DDS domain of its own: other ROS processes on this host must not feed the benchmarked node
+    os.environ["ROS_DOMAIN_ID"] = os.environ.get("TERRAMECH_BENCH_ROS_DOMAIN_ID", str(1 + os.getpid() % 100))  # 1..100
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
     if "node" in parts:
         for n in (4, 6):
@@ -225,7 +257,7 @@ def main() -> int:
                           f"({r['x_excluding_setup']:.0f}x without the {r['setup_s']:.2f} s start-up; "
                           f"pipeline {r['pipeline_s']:.2f} s)")
                 else:
-                    print(f"replay {r['case']}: {r['wall_s']:.1f} s")
+                    print(f"replay {r['case']}: {r['wall_s']:.2f} s")
     if "memory" in parts:
         with tempfile.TemporaryDirectory() as d:
             m = bench_memory(args.memory_seconds, Path(d))

@@ -32,6 +32,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from functools import partial
 from io import BytesIO
 from pathlib import Path
 from typing import Any, BinaryIO, TextIO
@@ -66,6 +67,7 @@ from .conversions import (
     WheelOutputEncoder,
     diagnostics_cdr,
 )
+from .forked import ForkedIterator, ForkedSink, fork_available
 
 NS = 1_000_000_000
 
@@ -641,6 +643,90 @@ class _Stats:
         self.flags |= np.bitwise_or.reduce(wb.flags, axis=0)
 
 
+class _Outputs:
+    """Everything written or gathered per processed chunk: the output bag, the CSVs, the plot series
+    and the per-wheel statistics. ``write`` is called with the chunks in order (one thread at a time)."""
+
+    def __init__(self, out: Path, names: tuple[str, ...], frames: list[str], params: dict[str, Any],
+                 topics_out: dict[str, Any], t0: int, n_joint_msgs: int, *, bag: Path | None, storage: str,
+                 csv: bool) -> None:
+        self.names, self.t0 = names, t0
+        self.writer: OutputBag | None = None
+        self.csvs: list[_WheelCsv] = []
+        self.soil_csv: TextIO | None = None
+        if bag is not None:
+            T = RosbagsTypes()
+            self.writer = OutputBag(bag, storage, T.store)
+            self.con_w = [self.writer.add(t, WRENCH_TYPE) for t in topics_out["wrench"]]
+            self.con_s = [self.writer.add(t, WHEEL_STATE_TYPE) for t in topics_out["state"]]
+            self.con_soil = self.writer.add(topics_out["soil"], SOIL_ESTIMATE_TYPE)
+            self.con_diag = self.writer.add(topics_out["diagnostics"], DIAGNOSTICS_TYPE)
+            self.encoder = WheelOutputEncoder(names, frames, T)
+            self.soil_encoder = SoilEstimateEncoder(params["frames.base"], T)
+        if csv:
+            scratch = _Scratch()  # shared by the wheels' CSVs (formatted one after the other)
+            self.csvs = [_WheelCsv(out / f"wheel_{w}.csv", scratch) for w in names]
+            self.soil_csv = (out / "soil_estimate.csv").open("w", newline="")
+            self.soil_csv.write(",".join(SOIL_CSV_COLUMNS) + "\n")
+        stride = max(1, n_joint_msgs // 30000)
+        self.series = [_Series(stride) for _ in names]
+        self.soil_hist: list[tuple] = []  # (stamp_ns, c, c_hw, phi, phi_hw, valid, status): plots (bounded)
+        self.soil_last: SoilEstimateRecord | None = None
+        self.stats = _Stats(len(names))
+        self.n_soil = self.n_diag = 0
+
+    def write(self, wb: WheelStateBatch, soil: list[SoilEstimateRecord], diags: list[Any]) -> None:
+        """One chunk's wheel states, soil estimates and diagnostics."""
+        self.stats.add(wb)
+        w = self.writer
+        if w is not None and len(wb):
+            wr, st = self.encoder.encode(wb)
+            for i in range(len(self.names)):
+                w.write_many(self.con_w[i], wb.recv_ns, wr[i])
+                w.write_many(self.con_s[i], wb.recv_ns, st[i])
+        if w is not None:
+            for rec, data in zip(soil, self.soil_encoder.encode(soil)):
+                w.write(self.con_soil, rec.recv_ns, data)
+            for d in diags:
+                w.write(self.con_diag, d.stamp_ns, diagnostics_cdr(d))
+        self.n_soil += len(soil)
+        self.n_diag += len(diags)
+        if len(wb):
+            t = (wb.stamp_ns - self.t0) * 1e-9
+            for i in range(len(self.names)):
+                if self.csvs:
+                    self.csvs[i].write(wb, i, self.t0)
+                self.series[i].add(t, slip=wb.slip[:, i], slip_valid=wb.slip_valid[:, i],
+                                   sinkage=wb.sinkage_m[:, i], load=wb.load_n[:, i], dp=wb.drawbar_pull_n[:, i],
+                                   tq=wb.torque_predicted_nm[:, i], tm=wb.torque_measured_nm[:, i],
+                                   tm_valid=wb.torque_measured_valid[:, i], model_valid=wb.model_valid[:, i])
+        if soil:
+            if self.soil_csv is not None:
+                self.soil_csv.write(_soil_rows(soil, self.t0))
+            self.soil_last = soil[-1]
+            self.soil_hist.extend((r.stamp_ns, r.cohesion_pa, r.cohesion_ci95_pa, r.friction_angle_rad,
+                                   r.friction_angle_ci95_rad, r.valid, r.status) for r in soil)
+            if len(self.soil_hist) > 20000:  # bounded: keep every other one
+                self.soil_hist = self.soil_hist[::2]
+
+    def close(self) -> None:
+        """Close every file (once); the output bag's summary is written here."""
+        for c in self.csvs:
+            c.close()
+        if self.soil_csv is not None:
+            self.soil_csv.close()
+        if self.writer is not None:
+            self.writer.close()
+        self.csvs, self.soil_csv, self.writer = [], None, None
+
+    def state(self) -> _Outputs:
+        """After :meth:`close`: the gathered statistics and series (the writers and encoders dropped: small
+        and picklable, what a writer process sends back)."""
+        for k in ("con_w", "con_s", "con_soil", "con_diag", "encoder", "soil_encoder"):
+            self.__dict__.pop(k, None)
+        return self
+
+
 # ------------------------------------------------------------------------------------------------
 # replay
 # ------------------------------------------------------------------------------------------------
@@ -708,10 +794,14 @@ class ReplayResult:
 
 
 def replay(bag: str | Path, config: str | Path, out_dir: str | Path, *, storage: str = "mcap",
-           write_bag: bool = True, write_csv: bool = True, plots: bool = True, chunk_messages: int = 20000,
+           write_bag: bool = True, write_csv: bool = True, plots: bool = True, chunk_messages: int = 10000,
            progress: bool | None = None, pipeline_factory: Callable[[PipelineConfig], Pipeline] | None = None,
-           on_chunk: Callable[[Any], None] | None = None) -> ReplayResult:
-    """Replay ``bag`` through the pipeline configured by the node params file ``config`` (see module doc)."""
+           on_chunk: Callable[[Any], None] | None = None, parallel: bool = True) -> ReplayResult:
+    """Replay ``bag`` through the pipeline configured by the node params file ``config`` (see module doc).
+
+    ``parallel``: read the bag and write the outputs in forked child processes while this one runs the
+    pipeline (:mod:`terramech_ros.forked`; in-process where fork is not available). The same bytes either
+    way."""
     cfg, params = load_config(config)
     out = Path(out_dir)
     bag_out = out / "output_bag"
@@ -732,49 +822,34 @@ def replay(bag: str | Path, config: str | Path, out_dir: str | Path, *, storage:
         reader.open()
     except Exception as exc:
         raise ReplayError(str(exc)) from exc
-    writer = None
-    csvs: list[_WheelCsv] = []
-    soil_csv = None
+    sink: _Outputs | None = None
+    source: ForkedIterator | None = None
+    worker: ForkedSink | None = None
     try:
         if "joint_states" not in reader._roles.values():
             raise ReplayError(f"bag {str(bag)!r} has no usable joint-state topic {topics_in['joint_states']!r}: "
                               + "; ".join(reader.warnings))
-        T = RosbagsTypes()
-        if write_bag:
-            writer = OutputBag(bag_out, storage, T.store)
-            con_w = [writer.add(t, WRENCH_TYPE) for t in topics_out["wrench"]]
-            con_s = [writer.add(t, WHEEL_STATE_TYPE) for t in topics_out["state"]]
-            con_soil = writer.add(topics_out["soil"], SOIL_ESTIMATE_TYPE)
-            con_diag = writer.add(topics_out["diagnostics"], DIAGNOSTICS_TYPE)
-            encoder = WheelOutputEncoder(names, frames, T)
-            soil_encoder = SoilEstimateEncoder(params["frames.base"], T)
         t0 = reader.start_ns
-        if write_csv:
-            scratch = _Scratch()  # shared by the wheels' CSVs (formatted one after the other)
-            csvs = [_WheelCsv(out / f"wheel_{w}.csv", scratch) for w in names]
-            soil_csv = (out / "soil_estimate.csv").open("w", newline="")
-            soil_csv.write(",".join(SOIL_CSV_COLUMNS) + "\n")
-        n_joint_msgs = max(1, reader.message_count)
-        stride = max(1, n_joint_msgs // 30000)
-        series = [_Series(stride) for _ in names]
-        soil_hist: list[tuple] = []  # (stamp_ns, c, c_hw, phi, phi_hw, valid, status): plots (bounded)
-        soil_last: SoilEstimateRecord | None = None
-        stats = _Stats(len(names))
+        make = partial(_Outputs, out, names, frames, params, topics_out, t0, max(1, reader.message_count),
+                       bag=bag_out if write_bag else None, storage=storage, csv=write_csv)
+        if parallel and fork_available():  # reading, processing and writing in three processes
+            source = ForkedIterator(reader.chunks, lambda: (reader.counts, reader.warnings, reader.bad_messages,
+                                                            reader.truncated))
+            worker = ForkedSink(make)
+        else:
+            sink = make()
         warn_counts: dict[str, int] = {}
         warn_first: dict[str, str] = {}
         bar = _Progress(reader.end_ns - reader.start_ns, sys.stderr if show else None)
         period = int(cfg.diagnostics_period_s * NS)
         next_diag: int | None = None
-        n_soil = n_diag = 0
         t_proc = 0.0
-        last_diag = None
         trim_heap = _malloc_trim()
-        for chunk in reader.chunks():
+        for chunk in (source if source is not None else reader.chunks()):
             tp = time.perf_counter()
             batch = chunk_to_batch(pipe, chunk)
             res = pipe.process(batch, trim=False)
             t_proc += time.perf_counter() - tp
-            wb = res.wheels
             if next_diag is None:
                 next_diag = chunk.first_recv_ns + period
             diags = []
@@ -785,59 +860,38 @@ def replay(bag: str | Path, config: str | Path, out_dir: str | Path, *, storage:
             if on_chunk is not None:
                 on_chunk(res)
             _count_warnings(res.warnings, warn_counts, warn_first)
-            stats.add(wb)
-            if writer is not None and len(wb):
-                wr, st = encoder.encode(wb)
-                for i in range(len(names)):
-                    writer.write_many(con_w[i], wb.recv_ns, wr[i])
-                    writer.write_many(con_s[i], wb.recv_ns, st[i])
-            if writer is not None:
-                for rec, data in zip(res.soil, soil_encoder.encode(res.soil)):
-                    writer.write(con_soil, rec.recv_ns, data)
-                for d in diags:
-                    writer.write(con_diag, d.stamp_ns, diagnostics_cdr(d))
-            n_soil += len(res.soil)
-            n_diag += len(diags)
-            if diags:
-                last_diag = diags[-1]
-            for i in range(len(names)):
-                if len(wb):
-                    if csvs:
-                        csvs[i].write(wb, i, t0)
-                    series[i].add((wb.stamp_ns - t0) * 1e-9, slip=wb.slip[:, i], slip_valid=wb.slip_valid[:, i],
-                                  sinkage=wb.sinkage_m[:, i], load=wb.load_n[:, i], dp=wb.drawbar_pull_n[:, i],
-                                  tq=wb.torque_predicted_nm[:, i], tm=wb.torque_measured_nm[:, i],
-                                  tm_valid=wb.torque_measured_valid[:, i], model_valid=wb.model_valid[:, i])
-            if res.soil:
-                if soil_csv is not None:
-                    soil_csv.write(_soil_rows(res.soil, t0))
-                soil_last = res.soil[-1]
-                soil_hist.extend((r.stamp_ns, r.cohesion_pa, r.cohesion_ci95_pa, r.friction_angle_rad,
-                                  r.friction_angle_ci95_rad, r.valid, r.status) for r in res.soil)
-                if len(soil_hist) > 20000:  # bounded: keep every other one
-                    soil_hist = soil_hist[::2]
+            if worker is not None:
+                worker.submit(res.wheels, res.soil, diags)  # raises the writer's error, if it had one
+            else:
+                assert sink is not None
+                sink.write(res.wheels, res.soil, diags)
             bar.update(chunk.last_recv_ns - reader.start_ns)
-            batch = res = wb = chunk = wr = st = diags = None  # release the chunk's arrays, then the heap
+            batch = res = chunk = diags = None  # release the chunk's arrays, then the heap
             trim_heap()
+        if source is not None:
+            reader.counts, reader.warnings, reader.bad_messages, reader.truncated = source.final
+        if worker is not None:
+            sink, worker = worker.finish(), None
         bar.update(reader.end_ns - reader.start_ns, force=True)
         bar.done()
         final_diag = pipe.diagnostics(max(pipe._latest_recv, reader.start_ns))
-        last_diag = final_diag if last_diag is None else last_diag
     finally:
-        for c in csvs:
-            c.close()
-        if soil_csv is not None:
-            soil_csv.close()
-        if writer is not None:
-            writer.close()
+        if source is not None:
+            source.close()
+        if worker is not None:
+            worker.abort()
+        if sink is not None:
+            sink.close()
         reader.close()
+    assert sink is not None
     wall = time.perf_counter() - t_wall
     dur = reader.duration_s
-    summary = _summary(bag, config, out, cfg, params, reader, stats, soil_last, warn_counts, warn_first,
-                       final_diag, n_soil, n_diag, wall, t_proc, t_setup, dur, topics_out, write_bag, storage)
+    summary = _summary(bag, config, out, cfg, params, reader, sink.stats, sink.soil_last, warn_counts, warn_first,
+                       final_diag, sink.n_soil, sink.n_diag, wall, t_proc, t_setup, dur, topics_out, write_bag,
+                       storage)
     if plots:
         try:
-            summary["plots"] = _plots(out, names, series, soil_hist, t0)
+            summary["plots"] = _plots(out, names, sink.series, sink.soil_hist, t0)
         except ImportError as exc:  # matplotlib missing
             summary["plots"] = []
             summary["warnings"]["replay"] = [f"plots skipped: {exc}"]

@@ -19,8 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-bag", action="store_true", help="do not write the output bag")
     p.add_argument("--no-csv", action="store_true", help="do not write the CSV files")
     p.add_argument("--no-plots", action="store_true", help="do not draw the PNG plots")
-    p.add_argument("--chunk", type=int, default=20000, metavar="N",
-                   help="input messages processed per chunk (memory vs speed; default 20000)")
+    p.add_argument("--chunk", type=int, default=10000, metavar="N",
+                   help="input messages processed per chunk (memory vs speed; default 10000)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: shown on a terminal)")
     p.set_defaults(func=run)
 

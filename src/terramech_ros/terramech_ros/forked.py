@@ -1,0 +1,220 @@
+"""Pipeline stages in forked child processes (replay: reading and writing beside the processing).
+
+Replay has three stages of similar cost: reading and decoding the bag, the pipeline, and formatting
+and writing the outputs. Python threads cannot overlap them (each holds the GIL most of the time), so
+the first and last run in forked children and exchange chunks with the parent through pipes:
+
+* :class:`ForkedIterator`: a child iterates a generator and sends its items, in order;
+* :class:`ForkedSink`: a child builds an object, calls one method per item sent, in order, closes it and
+  sends the object's final state back.
+
+At most ``depth`` items are in flight (memory bounded). An exception in a child is raised in the
+parent (the same exception when it can be pickled, chained to a :class:`ChildError` holding the
+child's traceback). Children ignore SIGINT: Ctrl-C reaches the parent, which stops them after letting
+a sink close its files. Fork only (Linux; the children inherit the parent's imported modules and
+state, nothing is re-imported); :func:`fork_available` tells whether the caller may use them.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import pickle
+import queue
+import signal
+import traceback
+from collections.abc import Callable, Iterator
+from typing import Any
+
+_POLL_S = 0.5
+
+
+class ChildError(RuntimeError):
+    """The traceback of an exception raised in a child process."""
+
+
+def fork_available() -> bool:
+    return "fork" in mp.get_all_start_methods()
+
+
+def _error_message(exc: BaseException) -> tuple[str, tuple[BaseException, str]]:
+    tb = traceback.format_exc()
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:  # noqa: BLE001 - an exception that does not survive pickling: its text does
+        exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+    return "error", (exc, tb)
+
+
+def _raise(payload: tuple[BaseException, str]) -> None:
+    exc, tb = payload
+    raise exc from ChildError(f"in the child process:\n{tb}")
+
+
+def _get(q: Any, proc: Any, what: str) -> tuple[str, Any]:
+    """Next message of a child; RuntimeError when the child has died without sending one."""
+    while True:
+        try:
+            return q.get(timeout=_POLL_S)
+        except queue.Empty:
+            if not proc.is_alive():
+                try:  # it may have sent its last message just before exiting
+                    return q.get(timeout=_POLL_S)
+                except queue.Empty:
+                    raise RuntimeError(f"the {what} process died (exit code {proc.exitcode})") from None
+
+
+def _stop(proc: Any, drain: Any = None, timeout: float = 30.0) -> None:
+    """Wait for a child to end (reading and dropping what it still sends on ``drain``: a child blocks at
+    exit until its queued data is read), else terminate it."""
+    import time
+
+    end = time.monotonic() + timeout
+    while proc.is_alive() and time.monotonic() < end:
+        if drain is None:
+            proc.join(timeout=_POLL_S)
+            continue
+        try:
+            drain.get(timeout=_POLL_S)
+        except queue.Empty:
+            pass
+    if proc.is_alive():
+        proc.terminate()
+    proc.join(timeout=5)
+
+
+class ForkedIterator:
+    """``for item in ForkedIterator(produce, final)``: the items of ``produce()``, computed in a child;
+    after the last one, :attr:`final` holds ``final()`` as computed in the child (state the generator
+    built up, e.g. counters). Call :meth:`close` when done or on error (idempotent)."""
+
+    def __init__(self, produce: Callable[[], Iterator[Any]], final: Callable[[], Any] = lambda: None, *,
+                 depth: int = 2, name: str = "terramech-reader") -> None:
+        ctx = mp.get_context("fork")
+        self.q = ctx.Queue(maxsize=depth)
+        self.name = name
+        self.final: Any = None
+        self.proc = ctx.Process(target=self._child, args=(produce, final, self.q), daemon=True, name=name)
+        self.proc.start()
+
+    @staticmethod
+    def _child(produce: Callable[[], Iterator[Any]], final: Callable[[], Any], q: Any) -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            for item in produce():
+                q.put(("item", item))
+            q.put(("end", final()))
+        except BaseException as exc:  # noqa: BLE001 - handed to the parent
+            q.put(_error_message(exc))
+        q.close()
+        q.join_thread()
+
+    def __iter__(self) -> Iterator[Any]:
+        while True:
+            kind, payload = _get(self.q, self.proc, self.name)
+            if kind == "item":
+                yield payload
+            elif kind == "end":
+                self.final = payload
+                self.close()
+                return
+            else:
+                self.close()
+                _raise(payload)
+
+    def close(self) -> None:
+        if self.proc.is_alive():
+            self.proc.terminate()  # a producer holds nothing that needs closing
+        self.proc.join(timeout=5)
+
+
+class ForkedSink:
+    """``make()`` runs in a child; each :meth:`submit` (args) calls ``obj.<method>(*args)`` there, in order;
+    :meth:`finish` calls ``obj.close()``, then ``obj.<final>()`` and returns what it returns (pickled).
+    After an error in the child the remaining items are drained unused and the error is raised in the
+    parent at the next :meth:`submit` or at :meth:`finish`."""
+
+    def __init__(self, make: Callable[[], Any], method: str = "write", final: str = "state", *, depth: int = 2,
+                 name: str = "terramech-writer") -> None:
+        ctx = mp.get_context("fork")
+        self.items = ctx.Queue(maxsize=depth)
+        self.result = ctx.Queue(maxsize=1)
+        self.name = name
+        self.proc = ctx.Process(target=self._child, args=(make, method, final, self.items, self.result), daemon=True,
+                                name=name)
+        self.proc.start()
+        self._finished = False
+
+    @staticmethod
+    def _child(make: Callable[[], Any], method: str, final: str, items: Any, result: Any) -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        obj = None
+        failed = False
+        try:
+            obj = make()
+            fn = getattr(obj, method)
+            while (item := items.get()) is not None:
+                if not failed:
+                    try:
+                        fn(*item)
+                    except BaseException as exc:  # noqa: BLE001 - reported; keep draining the queue
+                        failed = True
+                        result.put(_error_message(exc))
+            obj.close()
+            if not failed:
+                result.put(("done", getattr(obj, final)()))
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent
+            if obj is not None:
+                try:
+                    obj.close()
+                except BaseException:  # noqa: BLE001 - the first error is the one reported
+                    pass
+            if not failed:
+                result.put(_error_message(exc))
+        result.close()
+        result.join_thread()
+
+    def submit(self, *args: Any) -> None:
+        while True:
+            self._check()
+            try:
+                self.items.put(args, timeout=_POLL_S)
+                return
+            except queue.Full:
+                continue
+
+    def _check(self) -> None:
+        try:
+            kind, payload = self.result.get_nowait()
+        except queue.Empty:
+            if not self.proc.is_alive():
+                raise RuntimeError(f"the {self.name} process died (exit code {self.proc.exitcode})") from None
+            return
+        self._finished = True
+        self._end()  # the child drains until the end mark, then closes its files
+        if kind == "error":
+            _raise(payload)
+        raise RuntimeError(f"the {self.name} process finished early")
+
+    def _end(self) -> None:
+        try:
+            self.items.put(None, timeout=5)
+        except queue.Full:  # the child is not draining: it is stopped below
+            pass
+        _stop(self.proc, drain=self.result)
+
+    def finish(self) -> Any:
+        """Close the child's object and return its final state."""
+        self._finished = True
+        self.items.put(None)
+        kind, payload = _get(self.result, self.proc, self.name)
+        _stop(self.proc)
+        if kind == "error":
+            _raise(payload)
+        return payload
+
+    def abort(self) -> None:
+        """After an error in the parent: let the child close its files, then make sure it has ended."""
+        if not self._finished and self.proc.is_alive():
+            self._finished = True
+            self._end()
+        _stop(self.proc, drain=self.result)
