@@ -146,3 +146,28 @@ def test_weights_equal_repeated_samples() -> None:
         for _ in range(3):
             b.update(row, target)
     np.testing.assert_allclose(a.estimate, b.estimate, rtol=1e-9)
+
+
+def test_long_collinear_run_keeps_the_covariance_positive_definite():
+    """Steady driving for a long time (one slip, one load: nearly collinear rows) with forgetting: round-off
+    used to make det P < 0 after ~7000 samples and the status DIVERGED for ever (then P grew to 1e42).
+    The estimator must say 'not excited' instead, keep P positive definite and bounded, and recover
+    when the excitation comes back."""
+    rng = np.random.default_rng(1)
+    r = RecursiveLeastSquares(2, forgetting=0.995)
+    true = (2.0, -0.4)
+    for k in range(20000):
+        phi = (0.31 * (1 + 1e-4 * rng.standard_normal()), 0.77)
+        r.update(phi, true[0] * phi[0] + true[1] * phi[1] + 1e-4 * rng.standard_normal())
+        if k % 500 == 499:
+            st = r.status()
+            assert st.status != EstimatorStatus.DIVERGED, (k, st.message)
+    P = np.asarray(r._P)
+    assert np.all(np.linalg.eigvalsh(0.5 * (P + P.T)) > 0.0)
+    assert np.trace(P) <= 1.01 * r.max_covariance_trace
+    assert r.status().status == EstimatorStatus.INSUFFICIENT_EXCITATION
+    for _ in range(3000):  # excitation returns: two independent regressors
+        phi = (rng.uniform(0.1, 0.5), rng.uniform(0.5, 1.0))
+        r.update(phi, true[0] * phi[0] + true[1] * phi[1] + 1e-4 * rng.standard_normal())
+    assert r.status().status != EstimatorStatus.DIVERGED
+    np.testing.assert_allclose(r.estimate, true, atol=1e-3)

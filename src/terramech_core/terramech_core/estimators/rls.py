@@ -24,6 +24,9 @@ kept so that the reported uncertainty is that of this weighted least-squares est
 * anti-windup (bounded trace): when trace(P) exceeds ``max_covariance_trace`` the step is taken
   without forgetting, so unexcited directions cannot blow up (the classical "covariance windup"
   of forgetting RLS);
+* round-off guard (2 parameters): long runs of nearly collinear rows drive the covariance update to
+  rank one, where round-off made det P <= 0 (reported as divergence for ever); the covariance is then
+  symmetrised with its correlation held below 1 (``_keep_positive_definite_2``);
 * divergence: non-finite state, a covariance that lost positive definiteness, or an exponentially
   averaged (weight 0.1) normalised innovation squared e^2 / (s^2 (1 + phi^T P phi / lambda)) above
   ``divergence_nis`` (default 9: innovations averaging three times their predicted size; the data
@@ -46,6 +49,11 @@ import numpy as np
 from scipy import stats
 
 __all__ = ["EstimatorStatus", "RLSStatus", "RecursiveLeastSquares", "excitation_measure", "t_quantile"]
+
+# covariance round-off guard (2 parameters): det P must stay above this fraction of P00 P11, diagonal
+# elements above this fraction of the anti-windup trace bound
+_MIN_DET_RATIO = 1e-12
+_MIN_DIAG_RATIO = 1e-15
 
 
 class EstimatorStatus(IntEnum):
@@ -294,7 +302,24 @@ class RecursiveLeastSquares:
         self._J = lam * self._J + e * e * lam / denom
         self._neff = lam * self._neff + 1.0
         self._count += 1
+        a, d = p0[0], p1[1]
+        if not (a > 0.0 and d > 0.0 and a * d - p0[1] * p1[0] > _MIN_DET_RATIO * a * d):
+            self._keep_positive_definite_2()
         return e
+
+    def _keep_positive_definite_2(self) -> None:
+        """Round-off guard of the 2x2 covariance. With long runs of nearly collinear regressors (steady
+        driving: one slip, one load) the update P <- (P - k phi^T P) / lambda shrinks P to rank one in
+        the excited direction; round-off then makes det P, or a diagonal element, <= 0 and the estimator
+        would report divergence for ever. Symmetrise, keep the diagonal positive and the correlation below
+        1 - 1e-6 (so det P > 0): the estimate is unchanged, the interval of the unexcited combination stays
+        as wide as the data leave it. Only reached in that degenerate case (bit-identical otherwise)."""
+        p0, p1 = self._P
+        floor = _MIN_DIAG_RATIO * self.max_covariance_trace
+        d0, d1 = max(p0[0], floor), max(p1[1], floor)
+        limit = (1.0 - 1e-6) * math.sqrt(d0 * d1)
+        off = min(max(0.5 * (p0[1] + p1[0]), -limit), limit)
+        p0[0], p0[1], p1[0], p1[1] = d0, off, off, d1
 
     # ------------------------------------------------------------------------------------------
     @property
