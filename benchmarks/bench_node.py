@@ -9,8 +9,9 @@
    (mcap, CSV), (c) (a) without the online estimator. Figures: bag seconds per wall second (x real
    time). Target: >= 500x.
 3. Memory over a 1-hour replay: a synthetic 1-hour bag in a temporary directory, replayed with all
-   outputs; VmRSS (this process plus the output-writer child) sampled after every chunk. Flat = the last
-   value is within a few MB of the value after the first minutes.
+   outputs; memory (PSS of this process plus replay's reader and writer children, so shared pages count
+   once) sampled after every chunk. Flat = the last values are within a few MB of those after the first
+   minutes.
 
     source scripts/env.sh && python3 benchmarks/bench_node.py            # all
     python3 benchmarks/bench_node.py --only replay --replay-seconds 600  # parts: node, replay, memory
@@ -43,11 +44,23 @@ def rss_mb(pid: int | str = "self") -> float:
     return float("nan")
 
 
-def rss_with_children_mb() -> float:
-    """VmRSS of this process plus its live child processes (replay's output writer)."""
+def pss_mb(pid: int | str = "self") -> float:
+    """Proportional set size (pages shared with the forked children counted once overall), else VmRSS."""
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as f:
+            for line in f:
+                if line.startswith("Pss:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return rss_mb(pid)
+
+
+def memory_with_children_mb() -> float:
+    """Memory of this process plus its live child processes (replay's reader and writer), by PSS."""
     import multiprocessing
 
-    return rss_mb() + sum(rss_mb(c.pid) for c in multiprocessing.active_children() if c.pid)
+    return pss_mb() + sum(pss_mb(c.pid) for c in multiprocessing.active_children() if c.pid)
 
 
 def pct(values: list[float], q: float) -> float:
@@ -215,9 +228,9 @@ def bench_memory(seconds: float, tmp: Path) -> dict[str, object]:
     t0 = time.perf_counter()
 
     def on_chunk(_res):
-        samples.append((time.perf_counter() - t0, rss_with_children_mb()))
+        samples.append((time.perf_counter() - t0, memory_with_children_mb()))
 
-    rss0 = rss_mb()
+    rss0 = memory_with_children_mb()
     res = replay(bag, params, tmp / "out", progress=False, plots=True, on_chunk=on_chunk)
     wall = time.perf_counter() - t0
     out_size = sum(f.stat().st_size for f in (tmp / "out").rglob("*") if f.is_file()) / 1e6
@@ -227,7 +240,7 @@ def bench_memory(seconds: float, tmp: Path) -> dict[str, object]:
             "generation_s": round(gen, 1), "replay_wall_s": round(wall, 1),
             "x_real_time": round(res.summary["bag_duration_s"] / wall, 1), "rss_before_mb": round(rss0, 1),
             "rss_after_chunks_mb": marks, "rss_max_mb": round(max(r for _t, r in samples), 1),
-            "growth_after_5pct_mb": round(samples[-1][1] - samples[max(0, int(0.05 * (n - 1)))][1], 1),
+            "growth_after_5pct_mb": round(samples[max(0, n - 2)][1] - samples[max(0, int(0.05 * (n - 1)))][1], 1),
             "chunks": n}
 
 
@@ -262,7 +275,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as d:
             m = bench_memory(args.memory_seconds, Path(d))
             print(f"memory, {m['bag_s']:.0f} s bag ({m['bag_mb']} MB, outputs {m['outputs_mb']} MB): replay "
-                  f"{m['replay_wall_s']} s ({m['x_real_time']}x); VmRSS before {m['rss_before_mb']} MB, after "
+                  f"{m['replay_wall_s']} s ({m['x_real_time']}x); PSS (with the children) before {m['rss_before_mb']} MB, after "
                   f"chunks {m['rss_after_chunks_mb']}, max {m['rss_max_mb']} MB, growth after the first 5 %: "
                   f"{m['growth_after_5pct_mb']} MB over {m['chunks']} chunks")
     return 0

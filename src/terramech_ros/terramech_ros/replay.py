@@ -674,6 +674,7 @@ class _Outputs:
         self.soil_last: SoilEstimateRecord | None = None
         self.stats = _Stats(len(names))
         self.n_soil = self.n_diag = 0
+        self._trim = _malloc_trim()  # in a writer process too: its chunk temporaries fragment its heap
 
     def write(self, wb: WheelStateBatch, soil: list[SoilEstimateRecord], diags: list[Any]) -> None:
         """One chunk's wheel states, soil estimates and diagnostics."""
@@ -708,6 +709,7 @@ class _Outputs:
                                    r.friction_angle_ci95_rad, r.valid, r.status) for r in soil)
             if len(self.soil_hist) > 20000:  # bounded: keep every other one
                 self.soil_hist = self.soil_hist[::2]
+        self._trim()
 
     def close(self) -> None:
         """Close every file (once); the output bag's summary is written here."""
@@ -722,7 +724,7 @@ class _Outputs:
     def state(self) -> _Outputs:
         """After :meth:`close`: the gathered statistics and series (the writers and encoders dropped: small
         and picklable, what a writer process sends back)."""
-        for k in ("con_w", "con_s", "con_soil", "con_diag", "encoder", "soil_encoder"):
+        for k in ("con_w", "con_s", "con_soil", "con_diag", "encoder", "soil_encoder", "_trim"):
             self.__dict__.pop(k, None)
         return self
 
