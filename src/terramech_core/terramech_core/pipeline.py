@@ -1212,8 +1212,6 @@ class _Estimator:
         if not config.estimator_enabled:
             self.error = "estimator disabled (estimator.enabled: false)"
             return
-        # the default estimator's states have every field: they convert without look-ups (_online_record)
-        self._record = _soil_record if factory is not None else _online_record
         try:
             self.impl = factory(config) if factory is not None else _default_estimator(config)
         except ImportError as exc:
@@ -1236,21 +1234,19 @@ class _Estimator:
             self.error = f"estimator update failed: {exc}"
             return None
         self.error = ""
-        return self._record(state, stamp_ns, seq, recv_ns)
+        return _soil_record(state, stamp_ns, seq, recv_ns)
 
 
 def _soil_record(state: Any, stamp_ns: int, seq: int, recv_ns: int = 0) -> SoilEstimateRecord:
-    g = state.__getattribute__ if state is not None else (lambda _n: None)
+    """The record of an estimator's state: any object with SoilEstimateState's fields (a missing or None
+    field takes its default, non-finite numbers become 0). Runs once per estimator update."""
 
     def get(name: str, default: Any = 0.0) -> Any:
-        try:
-            v = g(name)
-        except AttributeError:
-            return default
+        v = getattr(state, name, None)
         return default if v is None else v
 
-    cov = np.asarray(get("covariance", np.zeros(4)), dtype=float).reshape(-1)
-    cov = tuple(_finite(c) for c in (list(cov[:4]) + [0.0] * (4 - min(4, cov.size))))
+    cov = np.asarray(get("covariance", _NO_COV), dtype=float).reshape(-1).tolist()[:4]
+    cov = tuple(_finite(c) for c in cov + [0.0] * (4 - len(cov)))
     status = get("status", 0)
     return SoilEstimateRecord(
         stamp_ns=int(stamp_ns), cohesion_pa=_finite(get("cohesion_pa")),
@@ -1267,20 +1263,7 @@ def _soil_record(state: Any, stamp_ns: int, seq: int, recv_ns: int = 0) -> SoilE
         and math.isfinite(float(get("friction_angle_rad", math.nan))))
 
 
-def _online_record(state: Any, stamp_ns: int, seq: int, recv_ns: int) -> SoilEstimateRecord:
-    """:func:`_soil_record` of the default estimator's state (every field present and typed: no look-ups
-    with defaults; the same record)."""
-    c, phi = _finite(state.cohesion_pa), _finite(state.friction_angle_rad)
-    status = state.status
-    return SoilEstimateRecord(
-        stamp_ns=int(stamp_ns), cohesion_pa=c, friction_angle_rad=phi,
-        cohesion_ci95_pa=_finite(state.cohesion_ci95_pa), friction_angle_ci95_rad=_finite(state.friction_angle_ci95_rad),
-        covariance=tuple(_finite(v) for v in state.covariance_row_major),  # type: ignore[arg-type]
-        sand_stiffness_pa_per_m=_finite(state.sand_stiffness_pa_per_m),
-        sand_stiffness_valid=bool(state.sand_stiffness_valid), sample_count=int(state.sample_count),
-        excitation=_finite(state.excitation), sinkage_inferred=bool(state.sinkage_inferred), status=int(status),
-        status_message=str(state.status_message), seq=int(seq), recv_ns=int(recv_ns),
-        valid=status in (2, 3) and math.isfinite(state.cohesion_pa) and math.isfinite(state.friction_angle_rad))
+_NO_COV = (0.0, 0.0, 0.0, 0.0)
 
 
 def _default_estimator(config: PipelineConfig) -> Any:

@@ -1,8 +1,8 @@
 """The pipeline's and the online estimator's fast paths give exactly what the plain formulas give.
 
 The diagnostics windows (bisection on sorted parts, gathering single samples, masks otherwise), the
-unrolled two-parameter RLS step, the default estimator's record conversion and the estimator's input
-checks are compared with straightforward reference implementations (bit for bit, no tolerances).
+unrolled two-parameter RLS step and the estimator's input checks are compared with straightforward
+reference implementations (bit for bit, no tolerances).
 """
 
 from __future__ import annotations
@@ -19,8 +19,6 @@ from terramech_core.pipeline import (
     Pipeline,
     PipelineConfig,
     _cumulative,
-    _online_record,
-    _soil_record,
     _StreamLog,
 )
 
@@ -136,18 +134,6 @@ def test_two_parameter_rls_step_is_the_general_loop(forgetting: float) -> None:
         _reference_rls_step(ref, phi, y)
         for name in ("_x", "_P", "_R", "_R2", "_J", "_neff", "_nis", "_count"):
             assert getattr(fast, name) == getattr(ref, name), name
-
-
-def test_online_record_equals_generic_record() -> None:
-    est = OnlineSoilEstimator(0.0965, 0.128, 0.025, pressure_sinkage=None)
-    rng = np.random.default_rng(6)
-    states = [est.state()]
-    for _ in range(60):
-        st = est.update_many(rng.uniform(80, 120, 4), rng.uniform(1, 4, 4), rng.uniform(0.005, 0.02, 4),
-                             rng.uniform(0.05, 0.4, 4))
-        states.append(st)
-    for st in states:
-        assert _online_record(st, 7, 8, 9) == _soil_record(st, 7, 8, 9)
 
 
 def test_update_many_input_errors_unchanged() -> None:

@@ -438,16 +438,6 @@ class SoilEstimateEncoder:
         self.fixed = FixedLayoutEncoder(T.store, build, self.FIELDS)
         if self.fixed.base[-5:].tolist() != [1, 0, 0, 0, 0]:
             raise ValueError(f"{SOIL_ESTIMATE_TYPE}: status_message is not the last field")
-        self._strings: dict[str, bytes] = {}
-
-    def _tail(self, text: str) -> bytes:
-        tail = self._strings.get(text)
-        if tail is None:
-            b = text.encode()
-            tail = (len(b) + 1).to_bytes(4, "little") + b + b"\0"
-            if len(self._strings) < 4096:  # status messages repeat: cache (bounded)
-                self._strings[text] = tail
-        return tail
 
     def encode(self, recs: Sequence[SoilEstimateRecord]) -> list[bytes]:
         """CDR bytes of each record's SoilEstimate (soil_msg's clamping and sanitising)."""
@@ -463,7 +453,7 @@ class SoilEstimateEncoder:
             cols[k] = [bool(v) for v in cols[k]]
         fixed = self.fixed.encode(np.array([r.stamp_ns for r in recs], dtype=np.int64), **cols)
         head = fixed[:, :-5]
-        return [head[i].tobytes() + self._tail(str(r.status_message)) for i, r in enumerate(recs)]
+        return [head[i].tobytes() + _cdr_string(str(r.status_message)) for i, r in enumerate(recs)]
 
 
 _CDR_PAD = (b"", b"\0\0\0", b"\0\0", b"\0")  # by the length so far mod 4
@@ -471,8 +461,8 @@ _CDR_STRINGS: dict[str, bytes] = {}
 
 
 def _cdr_string(text: str) -> bytes:
-    """A CDR string after its alignment: uint32 length with the NUL, UTF-8 bytes, NUL (cached: the
-    diagnostics repeat their keys and most values)."""
+    """A CDR string after its alignment: uint32 length with the NUL, UTF-8 bytes, NUL (cached, bounded:
+    the diagnostics repeat their keys and most values, the soil estimates their status messages)."""
     b = _CDR_STRINGS.get(text)
     if b is None:
         raw = text.encode()
