@@ -21,6 +21,7 @@ import multiprocessing as mp
 import pickle
 import queue
 import signal
+import time
 import traceback
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -66,8 +67,6 @@ def _get(q: Any, proc: Any, what: str) -> tuple[str, Any]:
 def _stop(proc: Any, drain: Any = None, timeout: float = 30.0) -> None:
     """Wait for a child to end (reading and dropping what it still sends on ``drain``: a child blocks at
     exit until its queued data is read), else terminate it."""
-    import time
-
     end = time.monotonic() + timeout
     while proc.is_alive() and time.monotonic() < end:
         if drain is None:
@@ -174,10 +173,14 @@ class ForkedSink:
         result.join_thread()
 
     def submit(self, *args: Any) -> None:
+        self._put(args)
+
+    def _put(self, item: Any) -> None:
+        """Queue ``item``, waiting while the queue is full; raises the child's error or its death."""
         while True:
             self._check()
             try:
-                self.items.put(args, timeout=_POLL_S)
+                self.items.put(item, timeout=_POLL_S)
                 return
             except queue.Full:
                 continue
@@ -204,8 +207,8 @@ class ForkedSink:
 
     def finish(self) -> Any:
         """Close the child's object and return its final state."""
+        self._put(None)
         self._finished = True
-        self.items.put(None)
         kind, payload = _get(self.result, self.proc, self.name)
         _stop(self.proc)
         if kind == "error":

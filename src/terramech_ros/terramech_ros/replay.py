@@ -649,7 +649,7 @@ class _Outputs:
 
     def __init__(self, out: Path, names: tuple[str, ...], frames: list[str], params: dict[str, Any],
                  topics_out: dict[str, Any], t0: int, n_joint_msgs: int, *, bag: Path | None, storage: str,
-                 csv: bool) -> None:
+                 csv: bool, trim_heap: bool = False) -> None:
         self.names, self.t0 = names, t0
         self.writer: OutputBag | None = None
         self.csvs: list[_WheelCsv] = []
@@ -674,7 +674,8 @@ class _Outputs:
         self.soil_last: SoilEstimateRecord | None = None
         self.stats = _Stats(len(names))
         self.n_soil = self.n_diag = 0
-        self._trim = _malloc_trim()  # in a writer process too: its chunk temporaries fragment its heap
+        # in a writer process of its own (replay trims its own process's heap after each chunk)
+        self._trim = _malloc_trim() if trim_heap else None
 
     def write(self, wb: WheelStateBatch, soil: list[SoilEstimateRecord], diags: list[Any]) -> None:
         """One chunk's wheel states, soil estimates and diagnostics."""
@@ -709,7 +710,8 @@ class _Outputs:
                                    r.friction_angle_ci95_rad, r.valid, r.status) for r in soil)
             if len(self.soil_hist) > 20000:  # bounded: keep every other one
                 self.soil_hist = self.soil_hist[::2]
-        self._trim()
+        if self._trim is not None:
+            self._trim()  # the chunk's temporaries otherwise fragment this process's heap
 
     def close(self) -> None:
         """Close every file (once); the output bag's summary is written here."""
@@ -837,7 +839,7 @@ def replay(bag: str | Path, config: str | Path, out_dir: str | Path, *, storage:
         if parallel and fork_available():  # reading, processing and writing in three processes
             source = ForkedIterator(reader.chunks, lambda: (reader.counts, reader.warnings, reader.bad_messages,
                                                             reader.truncated))
-            worker = ForkedSink(make)
+            worker = ForkedSink(partial(make, trim_heap=True))
         else:
             sink = make()
         warn_counts: dict[str, int] = {}
