@@ -79,9 +79,9 @@ def _load_launch_file(monkeypatch: pytest.MonkeyPatch) -> _Description:
     return module.generate_launch_description()
 
 
-def _command(desc: _Description, overrides: dict[str, str]) -> tuple[list[str], dict[str, str]]:
+def _command(desc: _Description, overrides: dict[str, str]) -> list[str]:
     """The command line launch_ros would build for the description's one Node, with launch
-    arguments ``overrides`` (the rest at their declared defaults); also the resolved arguments."""
+    arguments ``overrides`` (the rest at their declared defaults)."""
     args = {e.name: e.default_value for e in desc.entities if isinstance(e, _Argument)}
     unknown = set(overrides) - set(args)
     assert not unknown, f"launch file does not declare {unknown}"
@@ -112,7 +112,7 @@ def _command(desc: _Description, overrides: dict[str, str]) -> tuple[list[str], 
                 cmd += ["-p", f"{k}:={val}"]
         else:
             cmd += ["--params-file", sub(p)]
-    return cmd, args
+    return cmd
 
 
 def test_launch_file_declares_what_it_uses(monkeypatch) -> None:
@@ -150,7 +150,7 @@ def test_launch_command_starts_the_node(monkeypatch, tmp_path) -> None:
     params_file:=config/cmu_testbed.yaml`` starts the node with those settings."""
     desc = _load_launch_file(monkeypatch)
     params = ROOT / "config" / "cmu_testbed.yaml"
-    cmd, _args = _command(desc, {"namespace": "rover1", "use_sim_time": "True", "params_file": str(params)})
+    cmd = _command(desc, {"namespace": "rover1", "use_sim_time": "True", "params_file": str(params)})
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
     out = ""

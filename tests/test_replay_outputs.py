@@ -93,6 +93,27 @@ def test_csv_bools_float_ints_and_blocks() -> None:
 
 
 # ----------------------------------------------------------------------------------------- messages
+def test_soil_csv_rows_match_python_text() -> None:
+    """soil_estimate.csv rows: '%.9g' for the floats, '%d' for counts, status and flags, as Python prints them."""
+    from terramech_ros.replay import SOIL_CSV_COLUMNS, _soil_rows
+
+    vals = awkward_floats(40, seed=3)
+    vals = vals[np.isfinite(vals)]  # records are sanitised (non-finite -> 0) before they are written
+    t0 = 1_700_000_000 * 10**9
+    recs = [SoilEstimateRecord(
+        stamp_ns=t0 + k * 123_456_789, cohesion_pa=float(vals[k % vals.size]),
+        friction_angle_rad=float(vals[(3 * k) % vals.size]), cohesion_ci95_pa=float(vals[(5 * k) % vals.size]),
+        friction_angle_ci95_rad=0.1 * k, sand_stiffness_pa_per_m=float(vals[(7 * k) % vals.size]),
+        sand_stiffness_valid=bool(k % 2), sample_count=[0, 13, 2**32 - 1, 10**12][k % 4],
+        excitation=float(vals[(11 * k) % vals.size]), sinkage_inferred=bool(k % 3 == 0), status=k % 5,
+        valid=bool(k % 4 == 1)) for k in range(300)]
+    want = "".join(
+        f"{(r.stamp_ns - t0) * 1e-9:.9g}," + ",".join(
+            f"{getattr(r, c):.9g}" if isinstance(getattr(r, c), float) else f"{int(getattr(r, c))}"
+            for c in SOIL_CSV_COLUMNS[1:]) + "\n" for r in recs)
+    assert _soil_rows(recs, t0).decode() == want
+
+
 def test_soil_encoder_matches_rosbags() -> None:
     from terramech_ros.conversions import RosbagsTypes, SoilEstimateEncoder, soil_msg
 

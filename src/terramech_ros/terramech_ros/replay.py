@@ -321,6 +321,7 @@ WHEEL_CSV_COLUMNS = (
 SOIL_CSV_COLUMNS = ("time_s", "cohesion_pa", "friction_angle_rad", "cohesion_ci95_pa", "friction_angle_ci95_rad",
                     "sand_stiffness_pa_per_m", "sand_stiffness_valid", "sample_count", "excitation",
                     "sinkage_inferred", "status", "valid")
+SOIL_CSV_KINDS = ("f", "f", "f", "f", "f", "f", "d", "d", "f", "d", "d", "d")  # '%.9g' / '%d' per column
 
 
 # '%.9g' / '%d' CSV text with numpy. Every '%.9g' value gets a 32-byte field (four uint64 words) whose
@@ -653,7 +654,7 @@ class _Outputs:
         self.names, self.t0 = names, t0
         self.writer: OutputBag | None = None
         self.csvs: list[_WheelCsv] = []
-        self.soil_csv: TextIO | None = None
+        self.soil_csv: BinaryIO | None = None
         if bag is not None:
             T = RosbagsTypes()
             self.writer = OutputBag(bag, storage, T.store)
@@ -666,8 +667,8 @@ class _Outputs:
         if csv:
             scratch = _Scratch()  # shared by the wheels' CSVs (formatted one after the other)
             self.csvs = [_WheelCsv(out / f"wheel_{w}.csv", scratch) for w in names]
-            self.soil_csv = (out / "soil_estimate.csv").open("w", newline="")
-            self.soil_csv.write(",".join(SOIL_CSV_COLUMNS) + "\n")
+            self.soil_csv = (out / "soil_estimate.csv").open("wb")
+            self.soil_csv.write((",".join(SOIL_CSV_COLUMNS) + "\n").encode())
         stride = max(1, n_joint_msgs // 30000)
         self.series = [_Series(stride) for _ in names]
         self.soil_hist: list[tuple] = []  # (stamp_ns, c, c_hw, phi, phi_hw, valid, status): plots (bounded)
@@ -930,11 +931,12 @@ def _count_warnings(ws: list[WarningRecord], counts: dict[str, int], first: dict
         first.setdefault(w.key, w.message)
 
 
-def _soil_rows(recs: list[SoilEstimateRecord], t0: int) -> str:
-    return "".join(
-        f"{(r.stamp_ns - t0) * 1e-9:.9g},{r.cohesion_pa:.9g},{r.friction_angle_rad:.9g},{r.cohesion_ci95_pa:.9g},"
-        f"{r.friction_angle_ci95_rad:.9g},{r.sand_stiffness_pa_per_m:.9g},{int(r.sand_stiffness_valid)},"
-        f"{r.sample_count},{r.excitation:.9g},{int(r.sinkage_inferred)},{r.status},{int(r.valid)}\n" for r in recs)
+def _soil_rows(recs: list[SoilEstimateRecord], t0: int) -> bytes:
+    """soil_estimate.csv rows of ``recs`` (the columns are the records' fields after time_s), formatted
+    like the wheel CSVs ('%.9g' / '%d')."""
+    cols = [(np.array([r.stamp_ns for r in recs], dtype=np.int64) - t0) * 1e-9]
+    cols += [np.array([getattr(r, k) for r in recs]) for k in SOIL_CSV_COLUMNS[1:]]
+    return _csv_bytes(cols, list(SOIL_CSV_KINDS))
 
 
 def _f(x: float) -> float | None:
