@@ -82,6 +82,8 @@ def _nodes(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 def flat_broadcast(value: object, size: int) -> np.ndarray:
     """A scalar or per-state parameter as a flat array of ``size`` states (a view where possible)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
+        return value  # already flat (the per-sample callers): no conversions
     arr = np.asarray(value, dtype=float)
     return np.broadcast_to(arr.reshape(-1) if arr.size == size else arr, (size,)) if arr.ndim else \
         np.full(size, float(arr))
@@ -354,14 +356,28 @@ def _run_chunked(fn, size: int, threads: int | None) -> list[dict[str, np.ndarra
     return [fn(a, b) for a, b in bounds]
 
 
+def parameters_of(soil: Soil, wheel: Wheel, options: ModelOptions, size: int) -> dict[str, np.ndarray]:
+    """The per-state soil and wheel parameters :func:`batch_integrals` uses for ``size`` states (read-only):
+    callers that integrate the same soil and wheel for many calls of one size compute them once."""
+    par = _parameters(soil, wheel, options, size)
+    for v in par.values():
+        v.setflags(write=False)
+    return par
+
+
 def batch_integrals(theta_f: np.ndarray, slip: np.ndarray, soil: Soil, wheel: Wheel,
                     options: ModelOptions, *, want_all: bool = True,
-                    threads: int | None = None) -> dict[str, np.ndarray]:
-    """Flat-array core of :func:`wheel_forces` (also used by the equilibrium solver)."""
+                    threads: int | None = None, parameters: dict[str, np.ndarray] | None = None
+                    ) -> dict[str, np.ndarray]:
+    """Flat-array core of :func:`wheel_forces` (also used by the equilibrium solver).
+
+    ``parameters``: :func:`parameters_of` for this soil, wheel, options and size (else computed here)."""
     tf = np.ascontiguousarray(theta_f, dtype=float).reshape(-1)
     size = tf.size
     sl = flat_broadcast(slip, size)
-    par = _parameters(soil, wheel, options, size)
+    par = _parameters(soil, wheel, options, size) if parameters is None else parameters
+    if 0 < size <= _CHUNK:  # one block: no slicing, no concatenation
+        return _evaluate(tf, sl, par, options, want_all)
 
     def work(a: int, b: int) -> dict[str, np.ndarray]:
         return _evaluate(tf[a:b], sl[a:b], {k: v[a:b] for k, v in par.items()}, options, want_all)

@@ -41,13 +41,14 @@ def signed_slip(v: np.ndarray | float, omega: np.ndarray | float, radius: np.nda
     Reversing (both negative) uses the same formulas (they are sign-symmetric).
     Opposite signs (wheel turning against the motion) saturate at +1 (spinning
     backwards faster than it moves) or -1 (dragged against its rotation).
-    Both |v| and |r w| below ``speed_eps``: slip 0, valid False, regime STANDSTILL.
+    Both |v| and |r w| below ``speed_eps`` (or both exactly zero, for ``speed_eps`` 0): slip 0, valid
+    False, regime STANDSTILL. Hence no division by zero: driving has r w != 0, skidding v != 0.
     """
     v = np.asarray(v, dtype=float)
     vr = np.asarray(omega, dtype=float) * np.asarray(radius, dtype=float)
     v, vr = np.broadcast_arrays(v, vr)
     finite = np.isfinite(v) & np.isfinite(vr)
-    still = (np.abs(v) < speed_eps) & (np.abs(vr) < speed_eps)
+    still = ((np.abs(v) < speed_eps) & (np.abs(vr) < speed_eps)) | ((v == 0.0) & (vr == 0.0))
     ok = finite & ~still
     driving = ok & (np.abs(vr) >= np.abs(v))
     skidding = ok & ~driving

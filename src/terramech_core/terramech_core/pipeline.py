@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from .equilibrium import solve_equilibrium
-from .forces import batch_integrals
+from .forces import batch_integrals, parameters_of
 from .kinematics import DRIVING, SKIDDING, STANDSTILL, signed_slip
 from .params import ModelOptions, Soil, Wheel
 
@@ -70,6 +70,14 @@ NS = 1_000_000_000
 _NO_STAMP = np.iinfo(np.int64).min
 _EMPTY_I = np.zeros(0, dtype=np.int64)
 _EMPTY_F = np.zeros(0)
+_TRUE1 = np.ones(1, dtype=bool)
+_TRUE1.flags.writeable = False
+_isfinite = math.isfinite
+
+
+def _fin(x: float) -> float:
+    """x, or 0.0 if it is NaN/Inf (:func:`_clean` of one number)."""
+    return x if _isfinite(x) else 0.0
 
 # diagnostic levels (values of diagnostic_msgs/DiagnosticStatus)
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -191,6 +199,7 @@ _WARN_WHEEL_FLAGS = tuple((int(f), f.name.lower(), _WHEEL_TEXT[f]) for f in (
 _WARN_VEHICLE_FLAGS = tuple((int(f), f.name.lower(), _WHEEL_TEXT[f]) for f in (
     WheelFlag.NO_ODOMETRY, WheelFlag.STALE_ODOMETRY))  # one warning for all wheels
 _WARN_WHEEL_MASK = sum(b for b, _n, _t in _WARN_WHEEL_FLAGS)
+_WARN_ANY_MASK = _WARN_WHEEL_MASK | sum(b for b, _n, _t in _WARN_VEHICLE_FLAGS)
 # wheel flags named as states in the diagnostics ("ok (standstill, no_tilt)")
 _STATE_WHEEL_FLAGS = tuple((int(f), f.name.lower()) for f in (
     WheelFlag.NO_ODOMETRY, WheelFlag.STALE_ODOMETRY, WheelFlag.STANDSTILL, WheelFlag.NO_TILT, WheelFlag.NO_TORQUE))
@@ -723,6 +732,7 @@ class EquilibriumTable:
         self.options = options
         self.rtol = float(rtol)
         self.radius = float(radius)
+        self._par_cache: dict[int, dict[str, np.ndarray]] = {}
         u = np.linspace(-1.0, 1.0, slip_nodes)
         s = np.where(u >= 0.0, 0.99 * u * u, -u * u)  # dense near 0, ends at -1 (locked) and 0.99
         s[slip_nodes // 2] = 0.0
@@ -742,6 +752,15 @@ class EquilibriumTable:
         d = np.gradient(self.log_theta, axis=1) / np.gradient(logw, axis=1)
         self.dlog = np.where(np.isfinite(d) & (d > 0.0), d, 0.5)
         self.table_ok = bool(np.all(res.success))
+
+    def _parameters(self, size: int) -> dict[str, np.ndarray]:
+        """forces.parameters_of for ``size`` states, kept for the small sizes (the node's wheel count)."""
+        par = self._par_cache.get(size)
+        if par is None:
+            par = parameters_of(self.soil, self.wheel, self.options, size)
+            if size <= 64:
+                self._par_cache[size] = par
+        return par
 
     def _interp(self, slip: np.ndarray, logw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s = self.slip_nodes
@@ -781,7 +800,8 @@ class EquilibriumTable:
         lth, dl, lwmax = self._interp(sl, lw)
         inside = (lw > self.log_lo) & (lw < lwmax)
         th = np.minimum(np.exp(lth), np.pi / 2)
-        f = batch_integrals(th, sl, self.soil, self.wheel, self.options, want_all=True, threads=_THREADS)
+        f = batch_integrals(th, sl, self.soil, self.wheel, self.options, want_all=True, threads=_THREADS,
+                            parameters=self._parameters(th.size))
         resid = np.abs(f["load"] - w_t) / w_t
         good = inside & (resid <= self.rtol)
         theta[idx] = th
@@ -794,7 +814,7 @@ class EquilibriumTable:
             step = (np.log(f["load"][redo]) - lw[redo]) * dl[redo]
             th2 = np.exp(np.minimum(np.log(th[redo]) - step, math.log(np.pi / 2)))
             f2 = batch_integrals(th2, sl[redo], self.soil, self.wheel, self.options, want_all=True,
-                                 threads=_THREADS)
+                                 threads=_THREADS, parameters=self._parameters(th2.size))
             r2 = np.abs(f2["load"] - w_t[redo]) / w_t[redo]
             fixed = r2 <= self.rtol
             kk = k[fixed]
@@ -1209,6 +1229,7 @@ class _Estimator:
         self.impl: Any = None
         w0 = config.wheels[0]
         self.members = np.array([w.radius == w0.radius and w.width == w0.width for w in config.wheels])
+        self.members_list: list[bool] = self.members.tolist()
         if not config.estimator_enabled:
             self.error = "estimator disabled (estimator.enabled: false)"
             return
@@ -1429,6 +1450,12 @@ class Pipeline:
             geo.setdefault((w.radius, w.width), []).append(i)
         for (r, b), members in geo.items():
             self._groups.append((np.array(members), EquilibriumTable(c.soil, r, b, c.options, rtol=c.equilibrium_rtol)))
+        #: per-wheel constants as Python floats for the one-message path (:meth:`_joint_one`)
+        self._wheel_lists = (self.vscale.tolist(), self.escale.tolist(), self.radius.tolist(), self.x.tolist(),
+                             self.y.tolist())
+        self._g_lists = (self.G[:, 0].tolist(), self.G[:, 1].tolist(), self.G[:, 2].tolist())
+        #: ordinary joint states one at a time take :meth:`_joint_one` (False: always the chunk path)
+        self.one_message_path = True
         self._group_of = np.zeros(self.n, dtype=np.int64)
         for g, (members, _t) in enumerate(self._groups):
             self._group_of[members] = g
@@ -1449,7 +1476,8 @@ class Pipeline:
         self._soil_sorted = True  # receive times of _soil_log never decreased: diagnostics() may bisect
         self._soil_before: SoilEstimateRecord | None = None  # latest record trimmed from the log
         self._est_last = _NO_STAMP
-        self._est_omega: tuple[np.ndarray, np.ndarray] | None = None  # (stamps, omega (K, N)): dw/dt history
+        # dw/dt history: (stamps [int], omega rows [[float] * N], NaN where unusable), ascending stamps
+        self._est_omega: tuple[list[int], list[list[float]]] | None = None
         self._rows_cache: dict[str, tuple[tuple[Any, ...], tuple[np.ndarray, ...]]] = {}  # see _carried_rows
         self._meas_any = False
         self._latest_recv = _NO_STAMP
@@ -1498,13 +1526,258 @@ class Pipeline:
 
     def on_joint_state(self, stamp_ns: int, names: Sequence[str], velocities: Sequence[float],
                        efforts: Sequence[float] = (), recv_ns: int | None = None) -> StepResult:
-        """One sensor_msgs/JointState (names, velocity [rad/s or scaled], effort [N m or scaled])."""
+        """One sensor_msgs/JointState (names, velocity [rad/s or scaled], effort [N m or scaled]).
+
+        An ordinary message (every wheel's joint named once with a velocity, efforts for all or none, a
+        stamp newer than the last, no wheel measurements in use) takes :meth:`_joint_one`, the same
+        formulas on Python floats; any other goes through :meth:`process` as a chunk of one."""
+        recv = int(stamp_ns if recv_ns is None else recv_ns)
         vel = np.asarray(velocities, dtype=float).reshape(1, -1) if len(velocities) else np.zeros((1, 0))
         eff = np.asarray(efforts, dtype=float).reshape(1, -1) if len(efforts) else np.zeros((1, 0))
         lay = self.layout(names, vel.shape[1], eff.shape[1])
-        recv = int(stamp_ns if recv_ns is None else recv_ns)
-        jb = self.joint_batch([self._next_seq()], [int(stamp_ns)], [recv], lay, vel, eff)
+        stamp = int(stamp_ns)
+        if (self.one_message_path and not lay.issues and lay._vall and (lay._eall or not eff.shape[1])
+                and stamp != 0 and stamp > self._carry.joint_last and not self._meas_any):
+            return self._joint_one(stamp, recv, lay, vel[0].tolist(), eff[0].tolist() if eff.shape[1] else None)
+        jb = self.joint_batch([self._next_seq()], [stamp], [recv], lay, vel, eff)
         return self.process(EventBatch(jb))
+
+    def _joint_one(self, stamp: int, recv: int, lay: JointLayout, vel_in: list[float],
+                   eff_in: list[float] | None) -> StepResult:
+        """:meth:`_segment` for one ordinary joint-state message (see :meth:`on_joint_state`) in scalar
+        arithmetic: the same operations in the same order, per wheel, as the vectorised path (numbers
+        equal to round-off in the transcendental functions: math's against numpy's; flags, validity and
+        warnings identical; tested against it in test_pipeline_one_message.py). The stamp is newer than
+        every earlier joint stamp, so there is no reset, no duplicate and no backwards stamp; no
+        measurement has ever arrived, so sinkage and load come from the model."""
+        c = self.config
+        carry = self._carry
+        n = self.n
+        seq = self._next_seq()
+        self._latest_recv = max(self._latest_recv, recv)
+        carry.joint_last = stamp
+        recv_a = np.array([recv], dtype=np.int64)
+        self._logs["joint_states"].add(recv_a, _TRUE1)
+        idx = self._vidx_list(lay)
+        vs, es, radius, xs, ys = self._wheel_lists
+        max_w, max_e = c.max_wheel_speed_radps, c.max_effort_nm
+        # odometry: the carried latest accepted message (this call brings none); age against the stamp
+        od = carry.odom
+        if od is None:
+            have = fresh = False
+        else:
+            have = True
+            fresh = abs((stamp - od[0]) * 1e-9) <= c.max_odom_age_s
+        vx, vy, wz = (od[1], od[2], od[3]) if fresh else (0.0, 0.0, 0.0)  # type: ignore[index]
+        veh = 0 if fresh else (F_NO_ODOMETRY if not have else F_STALE_ODOMETRY)
+        # attitude: the carried latest valid tilt
+        tl = carry.tilt
+        tilt_ok = tl is not None and abs((stamp - tl[0]) * 1e-9) <= c.max_imu_age_s
+        roll, pitch = (tl[1], tl[2]) if tilt_ok else (0.0, 0.0)  # type: ignore[index]
+        if c.tilt_source != "none" and not tilt_ok:
+            veh |= F_NO_TILT
+        # static loads (see static_loads: the same products, in the same order)
+        cp = math.cos(pitch)
+        mg = c.mass_kg * c.gravity
+        r0 = mg * cp * math.cos(roll)
+        r1 = c.com_z * mg * math.sin(pitch)
+        r2 = -c.com_z * mg * cp * math.sin(roll)
+        g0, g1, g2 = self._g_lists
+        eps = c.speed_eps_mps
+        flags = [0] * n
+        omega = [0.0] * n
+        w_okl = [False] * n
+        t_okl = [False] * n
+        tmeas = [0.0] * n
+        slip = [0.0] * n
+        svalid = [False] * n
+        still = [False] * n
+        regime = [STANDSTILL] * n
+        v_long = [0.0] * n
+        v_lat = [0.0] * n
+        load = [0.0] * n
+        mslip = [0.0] * n
+        for i in range(n):
+            f = veh
+            v = vel_in[idx[i]] * vs[i]
+            if not _isfinite(v):
+                f |= F_BAD_VELOCITY
+                v0 = 0.0
+                wok = False
+            elif abs(v) > max_w:
+                f |= F_ABSURD_VELOCITY
+                v0 = 0.0
+                wok = False
+            else:
+                v0 = v
+                wok = True
+            if eff_in is not None:
+                e = eff_in[idx[i]] * es[i]
+                if not _isfinite(e):
+                    f |= F_BAD_EFFORT
+                    tok = False
+                elif abs(e) > max_e:
+                    f |= F_ABSURD_EFFORT
+                    tok = False
+                else:
+                    tok = es[i] != 0.0
+            else:
+                e = math.nan
+                tok = False
+            if not tok:
+                f |= F_NO_TORQUE
+            tmeas[i] = e if tok else 0.0
+            # ground speed (rigid body) and signed slip (kinematics.signed_slip)
+            vlo = vx - wz * ys[i]
+            vla = vy + wz * xs[i]
+            vr = v0 * radius[i]
+            ok = (_isfinite(vlo) and _isfinite(vr)
+                  and not ((abs(vlo) < eps and abs(vr) < eps) or (vlo == 0.0 and vr == 0.0)))
+            if ok and abs(vr) >= abs(vlo):
+                sl, reg = min(max(1.0 - vlo / vr, -1.0), 1.0), DRIVING
+            elif ok:
+                sl, reg = min(max(-(1.0 - vr / vlo), -1.0), 1.0), SKIDDING
+            else:
+                sl, reg = 0.0, STANDSTILL
+            fw = fresh and wok
+            st = not ok and fw
+            sv = ok and fw
+            if sv:
+                slip[i], regime[i] = sl, reg
+            svalid[i] = sv
+            still[i] = st
+            if fresh:
+                v_long[i], v_lat[i] = vlo, vla
+            omega[i] = v0
+            w_okl[i] = wok
+            t_okl[i] = tok
+            w = g0[i] * r0 + g1[i] * r1 + g2[i] * r2
+            if st:
+                f |= F_STANDSTILL
+            if w <= 0.0:
+                f |= F_WHEEL_LIFT
+                w = 0.0
+            load[i] = w
+            flags[i] = f
+            mslip[i] = min(max(slip[i], -1.0), 0.99)
+        # sinkage and forces from the equilibrium (vectorised over the wheels)
+        if len(self._groups) == 1:
+            r = self._groups[0][1].solve(np.array(load), np.array(mslip))
+            theta_a, dp_a, tq_a, ok_a = r["theta_f"], r["drawbar_pull"], r["torque"], r["success"]
+        else:
+            none = np.zeros((1, n), dtype=bool)
+            theta_a, dp_a, tq_a, ok_a = (a[0] for a in self._solve_groups(
+                np.array([load]), np.array([mslip]), none, np.full((1, n), np.nan)))
+        sink_a = self.radius * (1.0 - np.cos(theta_a))
+        theta, dpl, tql, success, sink = (theta_a.tolist(), dp_a.tolist(), tq_a.tolist(), ok_a.tolist(),
+                                          sink_a.tolist())
+        rear = self.rear_ratio
+        mvalid = [False] * n
+        exit_l = [0.0] * n
+        resid = [0.0] * n
+        for i in range(n):
+            if not success[i]:
+                flags[i] |= F_NO_EQUILIBRIUM
+            if not svalid[i]:
+                dpl[i] = 0.0
+                tql[i] = 0.0
+            mv = success[i] and (svalid[i] or still[i])
+            mvalid[i] = mv
+            th = theta[i]
+            exit_l[i] = _fin(-rear * th)
+            resid[i] = _fin(tmeas[i] - tql[i]) if (t_okl[i] and mv) else 0.0
+            theta[i] = _fin(th)
+            sink[i] = _fin(sink[i])
+            dpl[i] = _fin(dpl[i])
+            tql[i] = _fin(tql[i])
+        st_a = np.array([stamp], dtype=np.int64)
+        sv_a = np.array([svalid])
+        mv_a = np.array([mvalid])
+        fl_a = np.array([flags], dtype=np.int64)
+        fl2 = np.array([slip, v_long, v_lat, omega, sink, theta, exit_l, load, dpl, tql, tmeas, resid])
+        no = np.zeros((1, n), dtype=bool)
+        wsb = WheelStateBatch(
+            self.names, st_a, np.array([seq], dtype=np.int64), recv_a, slip=fl2[0:1], slip_valid=sv_a,
+            regime=np.array([regime], dtype=np.int64), flags=fl_a, ground_speed_mps=fl2[1:2],
+            lateral_speed_mps=fl2[2:3], wheel_speed_radps=fl2[3:4], sinkage_m=fl2[4:5], sinkage_measured=no,
+            entry_angle_rad=fl2[5:6], exit_angle_rad=fl2[6:7], load_n=fl2[7:8], load_measured=no,
+            drawbar_pull_n=fl2[8:9], torque_predicted_nm=fl2[9:10], torque_measured_nm=fl2[10:11],
+            torque_measured_valid=np.array([t_okl]), torque_residual_nm=fl2[11:12], model_valid=mv_a)
+        self._wheel_counts.append((recv_a, sv_a, mv_a, fl_a, None, None))  # _cumulative: None for one row
+        warnings: list[WarningRecord] = []
+        anyall = 0
+        for f in flags:
+            anyall |= f
+        if anyall & _WARN_ANY_MASK:
+            self._wheel_warnings(fl_a, recv_a, warnings)
+        soil: list[SoilEstimateRecord] = []
+        if self._estimator.impl is not None:
+            self._estimate_one(stamp, seq, recv, omega, w_okl, t_okl, svalid, mvalid, load, tmeas, slip, soil)
+        self.trim()
+        return StepResult(wsb, soil, warnings)
+
+    def _vidx_list(self, lay: JointLayout) -> list[int]:
+        """The layout's joint index per wheel as a list (cached on the layout)."""
+        idx = getattr(lay, "_idx_list", None)
+        if idx is None:
+            idx = lay._idx_list = lay.index.tolist()  # type: ignore[attr-defined]
+        return idx
+
+    def _estimate_one(self, stamp: int, seq: int, recv: int, omega: list[float], w_ok: list[bool],
+                      t_ok: list[bool], svalid: list[bool], mvalid: list[bool], load: list[float],
+                      tmeas: list[float], slip: list[float], soil: list[SoilEstimateRecord]) -> None:
+        """The estimator part of :meth:`_segment` for one row (see there; :meth:`_wheel_accel` and
+        :meth:`_feed_estimator` in scalar form)."""
+        c = self.config
+        n = self.n
+        window = int(c.estimator_accel_window_s * NS)
+        om = [omega[i] if w_ok[i] else math.nan for i in range(n)]
+        wdot = [math.nan] * n
+        hist = self._est_omega
+        if hist is None or not hist[0] or hist[0][-1] <= stamp:
+            hs, ho = ([], []) if hist is None else hist
+            hs.append(stamp)
+            ho.append(om)
+            k = bisect.bisect_right(hs, stamp - window) - 1
+            if k >= 0:
+                dt = (stamp - hs[k]) * 1e-9
+                if dt > 0.0:
+                    prev = ho[k]
+                    wdot = [(om[i] - prev[i]) / dt for i in range(n)]
+            lo = bisect.bisect_left(hs, stamp - 2 * window)
+            if lo:
+                del hs[:lo]
+                del ho[:lo]
+            self._est_omega = (hs, ho)
+        else:  # history not in stamp order (cannot happen after the checks of on_joint_state; as _wheel_accel)
+            self._est_omega = ([stamp], [om])
+        # the drive torque less I_w dw/dt, or the steady samples only (see _segment)
+        inertia = c.estimator_wheel_inertia
+        members = self._estimator.members_list
+        use = [False] * n
+        torque = list(tmeas)
+        for i in range(n):
+            a_ok = math.isfinite(wdot[i])
+            if inertia > 0.0:
+                torque[i] = tmeas[i] - inertia * (wdot[i] if a_ok else 0.0)
+            else:
+                a_ok = a_ok and abs(wdot[i]) <= c.estimator_max_wheel_accel
+            use[i] = svalid[i] and mvalid[i] and t_ok[i] and a_ok and load[i] > 0.0 and members[i]
+        if not any(use):
+            return
+        period = int(c.estimator_sample_period_s * NS)
+        last = self._est_last
+        if last != _NO_STAMP and 0 <= stamp - last < period:
+            return
+        sel = [i for i in range(n) if use[i]]
+        rec = self._estimator.update(stamp, seq, recv, np.array([load[i] for i in sel]),
+                                     np.array([torque[i] for i in sel]), None, np.array([slip[i] for i in sel]))
+        self._est_last = stamp
+        if rec is not None:
+            soil.append(rec)
+            if self._soil_log and rec.recv_ns < self._soil_log[-1].recv_ns:
+                self._soil_sorted = False
+            self._soil_log.append(rec)
 
     def on_odometry(self, stamp_ns: int, vx: float, vy: float, wz: float, recv_ns: int | None = None) -> StepResult:
         """One nav_msgs/Odometry (twist in the child/base frame)."""
@@ -1726,8 +1999,9 @@ class Pipeline:
         stamp = j_st[rows]
         recv = jb.recv_ns[rows]
         flags = jb.wheel_bad[rows].copy()
-        vel = jb.velocity[rows] * self.vscale
-        eff = jb.effort[rows] * self.escale
+        with np.errstate(invalid="ignore"):  # Inf x an effort scale of 0: NaN, flagged below
+            vel = jb.velocity[rows] * self.vscale
+            eff = jb.effort[rows] * self.escale
 
         # wheel spin and torque validity
         vfin = np.isfinite(vel)
@@ -1828,22 +2102,7 @@ class Pipeline:
         self._wheel_counts.append((recv, slip_valid, model_valid, flags, _cumulative(recv, slip_valid),
                                    _cumulative(recv, model_valid)))
 
-        # per-wheel warnings
-        anyflag = np.bitwise_or.reduce(flags, axis=0)
-        anyall = int(np.bitwise_or.reduce(anyflag))
-        for bit, name, text in _WARN_VEHICLE_FLAGS:
-            if anyall & bit:
-                mask = ((flags & bit) != 0).any(axis=1)
-                self._warn_times(f"odometry.{name}", recv[mask], text, warnings)
-        if anyall & _WARN_WHEEL_MASK:
-            for i in range(self.n):
-                if not anyflag[i] & _WARN_WHEEL_MASK:
-                    continue
-                for bit, name, text in _WARN_WHEEL_FLAGS:
-                    if anyflag[i] & bit:
-                        mask = (flags[:, i] & bit) != 0
-                        self._warn_times(f"wheel.{self.names[i]}.{name}", recv[mask],
-                                         text.format(wheel=self.names[i], joint=self.joints[i]), warnings)
+        self._wheel_warnings(flags, recv, warnings)
 
         # online soil estimator: at most one sample per wheel and estimator.sample_period_s (greedy on
         # the stamps, in sample order), each used row gives one update and one SoilEstimate
@@ -1861,6 +2120,24 @@ class Pipeline:
                 accel_ok &= np.abs(np.where(accel_ok, wdot, 0.0)) <= c.estimator_max_wheel_accel
             use = slip_valid & model_valid & t_ok & accel_ok & (load > 0.0) & self._estimator.members[None, :]
             self._feed_estimator(use, stamp, seq, recv, load, torque_est, slip, measured, meas_z, soil)
+
+    def _wheel_warnings(self, flags: np.ndarray, recv: np.ndarray, warnings: list[WarningRecord]) -> None:
+        """Rate-limited warnings of the wheel flags (M, N) that are faults (odometry: one for all wheels)."""
+        anyflag = np.bitwise_or.reduce(flags, axis=0)
+        anyall = int(np.bitwise_or.reduce(anyflag))
+        for bit, name, text in _WARN_VEHICLE_FLAGS:
+            if anyall & bit:
+                mask = ((flags & bit) != 0).any(axis=1)
+                self._warn_times(f"odometry.{name}", recv[mask], text, warnings)
+        if anyall & _WARN_WHEEL_MASK:
+            for i in range(self.n):
+                if not anyflag[i] & _WARN_WHEEL_MASK:
+                    continue
+                for bit, name, text in _WARN_WHEEL_FLAGS:
+                    if anyflag[i] & bit:
+                        mask = (flags[:, i] & bit) != 0
+                        self._warn_times(f"wheel.{self.names[i]}.{name}", recv[mask],
+                                         text.format(wheel=self.names[i], joint=self.joints[i]), warnings)
 
     def _feed_estimator(self, use: np.ndarray, stamp: np.ndarray, seq: np.ndarray, recv: np.ndarray,
                         load: np.ndarray, torque: np.ndarray, slip: np.ndarray, measured: np.ndarray,
@@ -1951,10 +2228,11 @@ class Pipeline:
         # history is in order (kept so below), so the new rows and the junction decide
         mono = stamp.size < 2 or bool((stamp[1:] >= stamp[:-1]).all())
         if self._est_omega is not None:
-            h_stamp, h_omega = self._est_omega
+            h_list, o_list = self._est_omega  # Python lists (the one-message path appends to them)
+            h_stamp = np.array(h_list, dtype=np.int64)
             mono = mono and (h_stamp.size == 0 or stamp.size == 0 or int(h_stamp[-1]) <= int(stamp[0]))
             hs = np.concatenate([h_stamp, stamp])
-            ho = np.concatenate([h_omega, om])
+            ho = np.concatenate([np.array(o_list, dtype=float).reshape(-1, self.n), om])
         else:
             hs, ho = stamp, om
         wdot = np.full(om.shape, np.nan)
@@ -1965,7 +2243,7 @@ class Pipeline:
             # only where the difference is defined: no division by dt <= 0, hence no floating-point warnings
             np.divide(om - ho[kk], dt[:, None], out=wdot, where=((k >= 0) & (dt > 0.0))[:, None])
         keep = hs >= (hs[-1] - 2 * window) if hs.size else np.zeros(0, dtype=bool)
-        self._est_omega = (hs[keep], ho[keep]) if mono else (stamp[-1:], om[-1:])
+        self._est_omega = (hs[keep].tolist(), ho[keep].tolist()) if mono else (stamp[-1:].tolist(), om[-1:].tolist())
         return wdot
 
     def _imu_segment(self, ib: ImuBatch, warnings: list[WarningRecord]) -> tuple[np.ndarray, ...]:

@@ -117,7 +117,9 @@ def test_excitation_measure() -> None:
 @settings(max_examples=30, deadline=None)
 @given(conf=st.floats(0.5, 0.999), dof=st.integers(1, 5000))
 def test_t_quantile(conf: float, dof: int) -> None:
-    assert t_quantile(conf, dof) == pytest.approx(stats.t.ppf(0.5 + conf / 2, dof), rel=1e-9)
+    # exactly scipy.stats.t.ppf (the fast path calls the special function it evaluates)
+    assert t_quantile(conf, dof) == float(stats.t.ppf(0.5 * (1.0 + conf), dof))
+    assert t_quantile(conf, 50_000.5) == float(stats.t.ppf(0.5 * (1.0 + conf), 10_000))  # capped
 
 
 def test_bad_inputs_named() -> None:

@@ -55,6 +55,14 @@ def test_standstill_flagged_not_divided():
     assert np.all(res.regime == STANDSTILL)
 
 
+def test_both_speeds_zero_is_standstill_without_a_threshold():
+    # speed_eps 0 (allowed): 0 / 0 would be NaN; both exactly zero is still standstill, anything else is not
+    res = signed_slip(np.array([0.0, -0.0, 0.0, 1e-12]), np.array([0.0, 0.0, 1e-9, 0.0]), 0.1, speed_eps=0.0)
+    assert res.valid.tolist() == [False, False, True, True]
+    assert res.regime.tolist() == [STANDSTILL, STANDSTILL, DRIVING, SKIDDING]
+    assert res.slip.tolist() == [0.0, 0.0, 1.0, -1.0]
+
+
 def test_non_finite_input_is_invalid_not_nan_slip():
     res = signed_slip(np.array([np.nan, 1.0]), np.array([1.0, np.inf]), 0.1)
     assert not np.any(res.valid)

@@ -16,12 +16,19 @@ once with numpy; its bytes are identical to rosbags' serialiser (tested). :class
 (fixed part + status string) and :func:`diagnostics_cdr` (CDR written directly) do the same for the
 soil estimate and diagnostics messages.
 
+For the node, :class:`WheelCdrPacker` and :meth:`SoilEstimateEncoder.encode_one` give the CDR bytes of
+one sample's messages (what rclpy serialises from the messages :func:`fill_wheel_msgs` fills / of
+:func:`soil_msg`, except that the alignment padding is zero where rclpy's serialiser leaves it
+uninitialised; tested) by one precompiled :class:`struct.Struct` per message (:func:`cdr_struct`, built
+from a :class:`FixedLayoutEncoder`'s probed offsets); rclpy publishes bytes without converting.
+
 Nothing here imports rclpy at module import.
 """
 
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Sequence
 from functools import lru_cache
 from pathlib import Path
@@ -29,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from terramech_core.kinematics import DRIVING, SKIDDING
+from terramech_core.kinematics import DRIVING, SKIDDING, STANDSTILL
 from terramech_core.pipeline import F_STANDSTILL, DiagnosticsRecord, SoilEstimateRecord, WheelStateBatch
 
 NS = 1_000_000_000
@@ -213,7 +220,8 @@ def wheel_msgs(T: Any, wb: WheelStateBatch, row: int, frames: Sequence[str]) -> 
 def fill_wheel_msgs(wrench: Any, state: Any, wb: WheelStateBatch, row: int, i: int,
                     regime_unknown: int | None = None) -> None:
     """Fill preallocated rclpy WrenchStamped / WheelTerrainState (frame ids and wheel name already set)
-    in place: the node's per-sample path (no message construction)."""
+    in place (no message construction). The reference of :class:`WheelCdrPacker`, which the node uses:
+    its bytes are rclpy's serialisation of these messages (tests/test_node_cdr.py)."""
     sec, nsec = divmod(int(wb.stamp_ns[row]), NS)
     for m in (wrench, state):
         m.header.stamp.sec = sec
@@ -418,6 +426,143 @@ class WheelOutputEncoder:
         return wr, st
 
 
+_STRUCT_CODES = {"f8": "d", "f8r": "d", "u4": "I", "u1": "B", "b": "?"}
+
+
+def cdr_struct(enc: FixedLayoutEncoder, end: int | None = None) -> tuple[struct.Struct, bytes, bytes, tuple[str, ...]]:
+    """One message of ``enc``'s layout (its bytes ``[0, end)``, default all) as one precompiled
+    little-endian :class:`struct.Struct`, from the offsets ``enc`` probed: returns ``(S, head, mid,
+    order)`` such that ``S.pack(head, sec, nsec, mid, *values)`` (``values`` of the varying fields in
+    ``order``, i.e. by offset) is the message's CDR bytes. ``head`` is the 4-byte encapsulation header,
+    ``mid`` the constant bytes between the stamp and the first varying field (frame id and other
+    strings, with their alignment padding); every other byte of the template must be zero (explicit
+    pad bytes ``x``: struct writes zeros). Values are packed as given (no non-finite -> 0 mapping: the
+    caller converts): ``d`` float64, ``I`` uint32, ``B`` uint8, ``?`` bool."""
+    base = enc.base.tobytes()
+    end = len(base) if end is None else int(end)
+    order = tuple(sorted(enc.offsets, key=enc.offsets.__getitem__))
+    if not order or enc.offsets[order[0]] <= 12:
+        raise ValueError(f"{enc.msgtype}: no constant part between the stamp and the first field")
+    first = enc.offsets[order[0]]
+    fmt = ["<4siI", f"{first - 12}s"]
+    pos = first
+    for k in order:
+        off, code = enc.offsets[k], _STRUCT_CODES[enc.fields[k]]
+        if off < pos:
+            raise ValueError(f"{enc.msgtype}: field {k!r} overlaps the previous one")
+        if base[pos:off].strip(b"\0"):
+            raise ValueError(f"{enc.msgtype}: non-zero constant bytes before field {k!r}")
+        if off > pos:
+            fmt.append(f"{off - pos}x")
+        fmt.append(code)
+        pos = off + struct.calcsize("<" + code)
+    if pos > end or base[pos:end].strip(b"\0"):
+        raise ValueError(f"{enc.msgtype}: the fields do not end within the message's bytes [0, {end})")
+    if end > pos:
+        fmt.append(f"{end - pos}x")
+    s = struct.Struct("".join(fmt))
+    head, mid = base[:4], base[12:first]
+    if s.size != end or s.pack(head, 0, 0, mid, *([0] * len(order))) != base[:end]:
+        raise ValueError(f"{enc.msgtype}: struct layout does not reproduce the template")
+    return s, head, mid, order
+
+
+class WheelCdrPacker:
+    """The node's per-sample wheel outputs as CDR bytes: per wheel the WrenchStamped and
+    WheelTerrainState (frame id and wheel name fixed per wheel) with exactly the values
+    :func:`fill_wheel_msgs` puts in the rclpy messages (doubles as is, the regime via :func:`msg_regime`
+    with ``regime_unknown`` for samples whose slip is unobservable, bools), i.e. the bytes rclpy's
+    serialiser gives for those messages, with zero alignment padding (tested). Per message one ``struct.pack`` of a :func:`cdr_struct`
+    built from the per-wheel :class:`FixedLayoutEncoder` of a :class:`WheelOutputEncoder` (replay's)."""
+
+    _WRENCH_ORDER = ("fx", "fz", "ty")
+    # the varying WheelTerrainState fields in message (= offset) order; regime and flags give "regime"
+    _STATE_ORDER = tuple(WheelOutputEncoder.STATE_FIELDS)
+    _COLUMNS = ("slip", "slip_valid", "regime", "flags", "ground_speed_mps", "wheel_speed_radps", "sinkage_m",
+                "sinkage_measured", "entry_angle_rad", "exit_angle_rad", "load_n", "drawbar_pull_n",
+                "torque_predicted_nm", "torque_measured_nm", "torque_measured_valid", "torque_residual_nm",
+                "model_valid")
+
+    def __init__(self, wheel_names: Sequence[str], frames: Sequence[str], regime_unknown: int | None = None,
+                 types: RosbagsTypes | None = None) -> None:
+        if len(wheel_names) != len(frames):
+            raise ValueError("one frame id per wheel")
+        self.wheel_names = tuple(wheel_names)
+        self.regime_unknown = regime_unknown
+        enc = WheelOutputEncoder(self.wheel_names, frames, types)
+        self._wheels = []
+        for w_enc, s_enc in zip(enc.wrench, enc.state):
+            ws, whead, wmid, worder = cdr_struct(w_enc)
+            ss, shead, smid, sorder = cdr_struct(s_enc)
+            if worder != self._WRENCH_ORDER or sorder != self._STATE_ORDER:
+                raise ValueError(f"unexpected field order {worder} / {sorder}")
+            self._wheels.append((ws.pack, whead, wmid, ss.pack, shead, smid))
+
+    def pack(self, wb: WheelStateBatch) -> list[list[bytes]]:
+        """Per sample row of ``wb``: [wrench bytes of wheel 0, state bytes of wheel 0, wrench bytes of
+        wheel 1, ...]."""
+        if tuple(wb.wheel_names) != self.wheel_names:
+            raise ValueError(f"batch wheels {wb.wheel_names} != packer wheels {self.wheel_names}")
+        unknown = self.regime_unknown
+        cols = [getattr(wb, k).tolist() for k in self._COLUMNS]
+        out = []
+        for r, t in enumerate(wb.stamp_ns.tolist()):
+            sec, nsec = divmod(int(t), NS)
+            row: list[bytes] = []
+            for (wpack, whead, wmid, spack, shead, smid), slip, sv, reg, fl, gs, ws, z, zm, ea, xa, load, dp, tq, \
+                    tm, tmv, tr, mv in zip(self._wheels, *(c[r] for c in cols)):
+                sv = bool(sv)
+                unobservable = not sv and not (int(fl) & F_STANDSTILL)
+                regime = msg_regime(int(reg), unknown if unobservable else None)
+                row.append(wpack(whead, sec, nsec, wmid, dp, load, tq))
+                row.append(spack(shead, sec, nsec, smid, slip, sv, regime, gs, ws, z, zm, ea, xa, load, dp, tq, tm,
+                                 tmv, tr, mv))
+            out.append(row)
+        return out
+
+
+def probe_batch(wheel_names: Sequence[str]) -> WheelStateBatch:
+    """Three sample rows with a distinct value in every field of every wheel (driving, skidding,
+    unobservable), for checking a message layout."""
+    n = len(wheel_names)
+    m = 3
+    grid = np.arange(1, m * n + 1, dtype=float).reshape(m, n)
+    reg = np.array([[DRIVING] * n, [SKIDDING] * n, [STANDSTILL] * n], dtype=np.int64)
+    flags = np.array([[0] * n, [0] * n, [F_STANDSTILL if i % 2 else 0 for i in range(n)]], dtype=np.int64)
+    odd = (np.arange(m * n).reshape(m, n) % 2) == 1
+    kw = {f: grid * (k + 1.5) * (-1.0) ** k for k, f in enumerate(
+        ("slip", "ground_speed_mps", "lateral_speed_mps", "wheel_speed_radps", "sinkage_m", "entry_angle_rad",
+         "exit_angle_rad", "load_n", "drawbar_pull_n", "torque_predicted_nm", "torque_measured_nm",
+         "torque_residual_nm"))}
+    kw.update({f: odd if k % 2 else ~odd for k, f in enumerate(
+        ("slip_valid", "sinkage_measured", "load_measured", "torque_measured_valid", "model_valid"))})
+    kw["slip_valid"] = np.array([[True] * n, [True] * n, [False] * n])
+    return WheelStateBatch(tuple(wheel_names), np.array([NS + 5, 2 * NS + 17, 3 * NS + 999_999_999]),
+                           np.arange(m, dtype=np.int64), np.arange(m, dtype=np.int64), regime=reg, flags=flags, **kw)
+
+
+def check_packed(packer: WheelCdrPacker, wrench_msgs: Sequence[Any], state_msgs: Sequence[Any],
+                 regime_unknown: int | None) -> str:
+    """'' if ``packer``'s bytes deserialise (rclpy) to the messages :func:`fill_wheel_msgs` fills into
+    ``wrench_msgs`` / ``state_msgs`` (rclpy messages, frame ids and names set) for :func:`probe_batch`,
+    else what differs."""
+    from rclpy.serialization import deserialize_message
+
+    wb = probe_batch(packer.wheel_names)
+    for row, packed in enumerate(packer.pack(wb)):
+        for i, (wm, sm) in enumerate(zip(wrench_msgs, state_msgs)):
+            fill_wheel_msgs(wm, sm, wb, row, i, regime_unknown)
+            try:
+                got_w = deserialize_message(packed[2 * i], type(wm))
+                got_s = deserialize_message(packed[2 * i + 1], type(sm))
+            except Exception as exc:  # noqa: BLE001 - any failure means the layout is not the one rclpy uses
+                return f"packed bytes of wheel {packer.wheel_names[i]!r} do not deserialise: {exc}"
+            if got_w != wm or wheel_state_from_msg(got_s) != wheel_state_from_msg(sm):
+                return (f"packed bytes of wheel {packer.wheel_names[i]!r} differ from the rclpy messages (the "
+                        "terramech_msgs definitions rosbags read differ from the built package?)")
+    return ""
+
+
 class SoilEstimateEncoder:
     """CDR bytes of :func:`soil_msg` for many records at once: the fixed part (every field up to
     status_message, frame id constant) by a :class:`FixedLayoutEncoder`, then the status string (the
@@ -438,6 +583,21 @@ class SoilEstimateEncoder:
         self.fixed = FixedLayoutEncoder(T.store, build, self.FIELDS)
         if self.fixed.base[-5:].tolist() != [1, 0, 0, 0, 0]:
             raise ValueError(f"{SOIL_ESTIMATE_TYPE}: status_message is not the last field")
+        # one record (the node): the fixed part by one struct, then the status string
+        self._one, self._head, self._mid, order = cdr_struct(self.fixed, end=self.fixed.size - 5)
+        if order != tuple(self.FIELDS):
+            raise ValueError(f"{SOIL_ESTIMATE_TYPE}: unexpected field order {order}")
+
+    def encode_one(self, rec: SoilEstimateRecord) -> bytes:
+        """CDR bytes of one record's SoilEstimate (= ``encode([rec])[0]``, without numpy)."""
+        sec, nsec = split_ns(rec.stamp_ns)
+        c0, c1, c2, c3 = rec.covariance  # as is (T.covariance: float per element)
+        return self._one.pack(
+            self._head, sec, nsec, self._mid, _f(rec.cohesion_pa), _f(rec.friction_angle_rad),
+            _f(rec.cohesion_ci95_pa), _f(rec.friction_angle_ci95_rad), float(c0), float(c1), float(c2), float(c3),
+            _f(rec.sand_stiffness_pa_per_m), bool(rec.sand_stiffness_valid),
+            max(0, min(int(rec.sample_count), 2**32 - 1)), _f(rec.excitation), bool(rec.sinkage_inferred),
+            max(0, min(int(rec.status), 255))) + _cdr_string(str(rec.status_message))
 
     def encode(self, recs: Sequence[SoilEstimateRecord]) -> list[bytes]:
         """CDR bytes of each record's SoilEstimate (soil_msg's clamping and sanitising)."""

@@ -48,6 +48,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Header
 
 from terramech_core.pipeline import (
     PARAMETER_INDEX,
@@ -63,18 +64,18 @@ from terramech_msgs.msg import SoilEstimate, WheelMeasurement, WheelTerrainState
 
 from .conversions import (
     RclpyTypes,
+    RosbagsTypes,
+    SoilEstimateEncoder,
+    WheelCdrPacker,
+    check_packed,
     diagnostics_msg,
     fill_wheel_msgs,
     imu_args,
     joint_state_args,
     odometry_args,
-    soil_msg,
     wheel_measurement_args,
-    wheel_state_msg,
     wrench_msg,
 )
-
-_ = (wheel_state_msg, wrench_msg)  # one-message builders (replay, tests); the node fills preallocated ones
 
 _TYPES = {
     "string": Parameter.Type.STRING, "bool": Parameter.Type.BOOL, "integer": Parameter.Type.INTEGER,
@@ -165,11 +166,21 @@ class TerramechNode(Node):
                 if p["topics.wheel_measurements"] else None
         except (ValueError, TypeError, rclpy.exceptions.InvalidTopicNameException) as exc:
             raise ParameterValueError(f"invalid topic name in parameters topics.*: {exc}") from exc
-        # preallocated output messages, filled in place per sample (rclpy serialises on publish)
+        # outputs published as CDR bytes (rclpy's publish_raw: no message conversion), packed per sample
+        # by precompiled structs: the messages fill_wheel_msgs / soil_msg would give (rclpy's serialisation,
+        # with zero alignment padding, i.e. also the bytes replay writes; tests/test_node_cdr.py)
+        bag_types = RosbagsTypes()
+        self._packer = WheelCdrPacker(names, self.frames, self.T.regime_unknown, bag_types)
+        self._soil_encoder = SoilEstimateEncoder(self.base_frame, bag_types)
+        self._wheel_pubs = [pub for pair in zip(self.pub_wrench, self.pub_state) for pub in pair]
+        # the packed layout comes from the .msg definitions rosbags reads; checked once against the message
+        # classes rclpy uses (a different build of terramech_msgs would differ): else typed messages
         self._wrench_msgs = [wrench_msg(self.T, 0, f, 0.0, 0.0, 0.0) for f in self.frames]
-        self._state_msgs = [WheelTerrainState(wheel=w) for w in names]
-        for m, f in zip(self._state_msgs, self.frames):
-            m.header.frame_id = f
+        self._state_msgs = [WheelTerrainState(wheel=w, header=Header(frame_id=f)) for w, f in zip(names, self.frames)]
+        problem = check_packed(self._packer, self._wrench_msgs, self._state_msgs, self.T.regime_unknown)
+        self._packed = not problem
+        if problem:
+            self.get_logger().error(f"publishing typed messages (slower): {problem}")
         self.received = {"joint_states": 0, "odom": 0, "imu": 0, "wheel_measurements": 0}
         self.published = 0
         self.timer = self.create_timer(self.config.diagnostics_period_s, self._on_diagnostics)
@@ -254,18 +265,24 @@ class TerramechNode(Node):
         self._publish(self.pipeline.on_wheel_measurement(stamp, wheel, z, recv_ns=self._now(), load_n=w))
 
     def _publish(self, res: StepResult) -> None:
-        T = self.T
         wb = res.wheels
-        unknown = T.regime_unknown
-        for row in range(len(wb)):
-            for i in range(len(wb.wheel_names)):
-                wm, sm = self._wrench_msgs[i], self._state_msgs[i]
-                fill_wheel_msgs(wm, sm, wb, row, i, unknown)
-                self.pub_wrench[i].publish(wm)
-                self.pub_state[i].publish(sm)
-            self.published += 1
+        if len(wb) and self._packed:
+            pubs = self._wheel_pubs
+            for row in self._packer.pack(wb):
+                for pub, data in zip(pubs, row):
+                    pub.publish(data)
+                self.published += 1
+        elif len(wb):
+            unknown = self.T.regime_unknown
+            for row in range(len(wb)):
+                for i in range(len(wb.wheel_names)):
+                    wm, sm = self._wrench_msgs[i], self._state_msgs[i]
+                    fill_wheel_msgs(wm, sm, wb, row, i, unknown)
+                    self.pub_wrench[i].publish(wm)
+                    self.pub_state[i].publish(sm)
+                self.published += 1
         for rec in res.soil:
-            self.pub_soil.publish(soil_msg(T, rec, self.base_frame))
+            self.pub_soil.publish(self._soil_encoder.encode_one(rec))
         for w in res.warnings:
             self._log_warning(w)
 

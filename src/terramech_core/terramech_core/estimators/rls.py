@@ -46,7 +46,7 @@ from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 __all__ = ["EstimatorStatus", "RLSStatus", "RecursiveLeastSquares", "excitation_measure", "t_quantile"]
 
@@ -92,14 +92,17 @@ def _excitation_2x2(a: float, b: float, d: float) -> float:
 
 @lru_cache(maxsize=4096)
 def _t_quantile_int(confidence: float, dof: int) -> float:
-    return float(stats.t.ppf(0.5 * (1.0 + confidence), dof))
+    # scipy.special.stdtrit(dof, p) is what scipy.stats.t.ppf(p, dof) evaluates (t._ppf), without the
+    # distribution machinery's argument handling (~50 us a call, ~1 us here): the online estimators ask at
+    # every update with a new dof, so the cache alone does not help them
+    return float(special.stdtrit(dof, 0.5 * (1.0 + confidence)))
 
 
 def t_quantile(confidence: float, dof: float) -> float:
     """Two-sided Student-t quantile for ``confidence`` and ``dof`` degrees of freedom (dof floored, >= 1).
 
-    Cached on the integer dof (the online estimators call it at every update); dof above 10^4
-    uses the normal quantile.
+    Exactly ``scipy.stats.t.ppf``, cached on the integer dof (the online estimators call it at every
+    update); dof above 10^4 is taken as 10^4 (within 1e-4 relative of the normal quantile).
     """
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
