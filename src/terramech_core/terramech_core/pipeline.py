@@ -1529,15 +1529,15 @@ class Pipeline:
         """One sensor_msgs/JointState (names, velocity [rad/s or scaled], effort [N m or scaled]).
 
         An ordinary message (every wheel's joint named once with a velocity, efforts for all or none, a
-        stamp newer than the last, no wheel measurements in use) takes :meth:`_joint_one`, the same
-        formulas on Python floats; any other goes through :meth:`process` as a chunk of one."""
+        stamp newer than the last) takes :meth:`_joint_one`, the same formulas on Python floats; any
+        other goes through :meth:`process` as a chunk of one."""
         recv = int(stamp_ns if recv_ns is None else recv_ns)
         vel = np.asarray(velocities, dtype=float).reshape(1, -1) if len(velocities) else np.zeros((1, 0))
         eff = np.asarray(efforts, dtype=float).reshape(1, -1) if len(efforts) else np.zeros((1, 0))
         lay = self.layout(names, vel.shape[1], eff.shape[1])
         stamp = int(stamp_ns)
         if (self.one_message_path and not lay.issues and lay._vall and (lay._eall or not eff.shape[1])
-                and stamp != 0 and stamp > self._carry.joint_last and not self._meas_any):
+                and stamp != 0 and stamp > self._carry.joint_last):
             return self._joint_one(stamp, recv, lay, vel[0].tolist(), eff[0].tolist() if eff.shape[1] else None)
         jb = self.joint_batch([self._next_seq()], [stamp], [recv], lay, vel, eff)
         return self.process(EventBatch(jb))
@@ -1548,8 +1548,7 @@ class Pipeline:
         arithmetic: the same operations in the same order, per wheel, as the vectorised path (numbers
         equal to round-off in the transcendental functions: math's against numpy's; flags, validity and
         warnings identical; tested against it in test_pipeline_one_message.py). The stamp is newer than
-        every earlier joint stamp, so there is no reset, no duplicate and no backwards stamp; no
-        measurement has ever arrived, so sinkage and load come from the model."""
+        every earlier joint stamp, so there is no reset, no duplicate and no backwards stamp."""
         c = self.config
         carry = self._carry
         n = self.n
@@ -1558,6 +1557,14 @@ class Pipeline:
         carry.joint_last = stamp
         recv_a = np.array([recv], dtype=np.int64)
         self._logs["joint_states"].add(recv_a, _TRUE1)
+        # the latest fresh checked measurements of each wheel (NaN: none), once any has arrived
+        meas_z = meas_w = None
+        if self._meas_any:
+            mz, mw = self._apply_measurements(MeasurementBatch.empty(), np.array([seq], dtype=np.int64),
+                                              np.array([stamp], dtype=np.int64))
+            meas_z, meas_w = mz[0].tolist(), mw[0].tolist()
+        z_meas = [False] * n
+        w_meas = [False] * n
         idx = self._vidx_list(lay)
         vs, es, radius, xs, ys = self._wheel_lists
         max_w, max_e = c.max_wheel_speed_radps, c.max_effort_nm
@@ -1652,6 +1659,13 @@ class Pipeline:
             w_okl[i] = wok
             t_okl[i] = tok
             w = g0[i] * r0 + g1[i] * r1 + g2[i] * r2
+            if meas_w is not None and _isfinite(meas_w[i]):  # a fresh measured load replaces the static one
+                w = meas_w[i]
+                f |= F_LOAD_MEASURED
+                w_meas[i] = True
+            if meas_z is not None and _isfinite(meas_z[i]) and meas_z[i] >= 0.0:
+                f |= F_SINKAGE_MEASURED
+                z_meas[i] = True
             if st:
                 f |= F_STANDSTILL
             if w <= 0.0:
@@ -1661,13 +1675,14 @@ class Pipeline:
             flags[i] = f
             mslip[i] = min(max(slip[i], -1.0), 0.99)
         # sinkage and forces from the equilibrium (vectorised over the wheels)
-        if len(self._groups) == 1:
+        any_measured = meas_z is not None and any(z_meas)
+        if len(self._groups) == 1 and not any_measured:
             r = self._groups[0][1].solve(np.array(load), np.array(mslip))
             theta_a, dp_a, tq_a, ok_a = r["theta_f"], r["drawbar_pull"], r["torque"], r["success"]
         else:
-            none = np.zeros((1, n), dtype=bool)
             theta_a, dp_a, tq_a, ok_a = (a[0] for a in self._solve_groups(
-                np.array([load]), np.array([mslip]), none, np.full((1, n), np.nan)))
+                np.array([load]), np.array([mslip]), np.array([z_meas]),
+                np.array([meas_z if meas_z is not None else [math.nan] * n])))
         sink_a = self.radius * (1.0 - np.cos(theta_a))
         theta, dpl, tql, success, sink = (theta_a.tolist(), dp_a.tolist(), tq_a.tolist(), ok_a.tolist(),
                                           sink_a.tolist())
@@ -1695,12 +1710,11 @@ class Pipeline:
         mv_a = np.array([mvalid])
         fl_a = np.array([flags], dtype=np.int64)
         fl2 = np.array([slip, v_long, v_lat, omega, sink, theta, exit_l, load, dpl, tql, tmeas, resid])
-        no = np.zeros((1, n), dtype=bool)
         wsb = WheelStateBatch(
             self.names, st_a, np.array([seq], dtype=np.int64), recv_a, slip=fl2[0:1], slip_valid=sv_a,
             regime=np.array([regime], dtype=np.int64), flags=fl_a, ground_speed_mps=fl2[1:2],
-            lateral_speed_mps=fl2[2:3], wheel_speed_radps=fl2[3:4], sinkage_m=fl2[4:5], sinkage_measured=no,
-            entry_angle_rad=fl2[5:6], exit_angle_rad=fl2[6:7], load_n=fl2[7:8], load_measured=no,
+            lateral_speed_mps=fl2[2:3], wheel_speed_radps=fl2[3:4], sinkage_m=fl2[4:5], sinkage_measured=np.array([z_meas]),
+            entry_angle_rad=fl2[5:6], exit_angle_rad=fl2[6:7], load_n=fl2[7:8], load_measured=np.array([w_meas]),
             drawbar_pull_n=fl2[8:9], torque_predicted_nm=fl2[9:10], torque_measured_nm=fl2[10:11],
             torque_measured_valid=np.array([t_okl]), torque_residual_nm=fl2[11:12], model_valid=mv_a)
         self._wheel_counts.append((recv_a, sv_a, mv_a, fl_a, None, None))  # _cumulative: None for one row
@@ -1712,7 +1726,8 @@ class Pipeline:
             self._wheel_warnings(fl_a, recv_a, warnings)
         soil: list[SoilEstimateRecord] = []
         if self._estimator.impl is not None:
-            self._estimate_one(stamp, seq, recv, omega, w_okl, t_okl, svalid, mvalid, load, tmeas, slip, soil)
+            self._estimate_one(stamp, seq, recv, omega, w_okl, t_okl, svalid, mvalid, load, tmeas, slip, z_meas,
+                               meas_z, soil)
         self.trim()
         return StepResult(wsb, soil, warnings)
 
@@ -1725,7 +1740,8 @@ class Pipeline:
 
     def _estimate_one(self, stamp: int, seq: int, recv: int, omega: list[float], w_ok: list[bool],
                       t_ok: list[bool], svalid: list[bool], mvalid: list[bool], load: list[float],
-                      tmeas: list[float], slip: list[float], soil: list[SoilEstimateRecord]) -> None:
+                      tmeas: list[float], slip: list[float], z_meas: list[bool], meas_z: list[float] | None,
+                      soil: list[SoilEstimateRecord]) -> None:
         """The estimator part of :meth:`_segment` for one row (see there; :meth:`_wheel_accel` and
         :meth:`_feed_estimator` in scalar form)."""
         c = self.config
@@ -1770,8 +1786,11 @@ class Pipeline:
         if last != _NO_STAMP and 0 <= stamp - last < period:
             return
         sel = [i for i in range(n) if use[i]]
+        z = None
+        if meas_z is not None and any(z_meas[i] for i in sel):  # measured sinkages of the used wheels, else NaN
+            z = np.array([meas_z[i] if z_meas[i] else math.nan for i in sel])
         rec = self._estimator.update(stamp, seq, recv, np.array([load[i] for i in sel]),
-                                     np.array([torque[i] for i in sel]), None, np.array([slip[i] for i in sel]))
+                                     np.array([torque[i] for i in sel]), z, np.array([slip[i] for i in sel]))
         self._est_last = stamp
         if rec is not None:
             soil.append(rec)

@@ -3,7 +3,7 @@
 Two pipelines see the same stream one message at a time, one with ``one_message_path`` (the node's
 default), one without (every message a chunk of one through Pipeline.process, the replay code). The
 streams mix ordinary messages with every kind of bad input, gaps that make odometry and attitude
-stale, time resets and wheel measurements, on several vehicles (one and two wheel geometries, with
+stale, time resets and wheel measurements (good, bad, unknown wheel), on several vehicles (one and two wheel geometries, with
 and without wheel inertia, tilt source none, speed_eps 0). Flags, validity, regimes, warnings,
 diagnostics and the estimator's updates must be identical; numbers equal to round-off (the scalar path
 uses math's cos/sin where the chunk path uses numpy's).
@@ -75,7 +75,7 @@ def _stream(rng: np.random.Generator, joints: list[str], n: int, measurements: b
             if rng.random() < 0.05:
                 q = (0.5, 0.5, 0.5, 0.9)  # not a unit quaternion
             ev.append(("imu", (t, q, a, recv)))
-        elif measurements and i > n // 2 and u < 0.38:  # the first measurement ends the fast path
+        elif measurements and u < 0.38:
             w = ["fl", "fr", "rl", "rr", "zz"][int(rng.integers(0, 5))]
             ev.append(("meas", (t, w, float(rng.choice([0.01, 0.02, math.nan, -1.0])),
                                 float(rng.choice([100.0, math.nan, 1e9])), recv)))
@@ -175,13 +175,13 @@ def test_one_message_path_equals_chunk_path(case: str, seed: int, measurements: 
             assert fast.diagnostics(now) == slow.diagnostics(now), f"diagnostics after event {i}"
     used["fast"] = calls
     # the comparison covers both paths, warnings and estimator updates
-    assert used["joint"] * (0.15 if measurements else 0.3) < used["fast"] < used["joint"], used
+    assert used["joint"] * 0.3 < used["fast"] < used["joint"], used
     assert used["soil"] > 3 and used["warnings"] > 10, used
 
 
 def test_one_message_path_is_taken_for_ordinary_messages() -> None:
-    """An ordinary stream (fresh odometry and attitude, all joints, efforts) never leaves the fast path, and
-    the first measurement switches it off for good (measured sinkage/load need the chunk path)."""
+    """An ordinary stream (fresh odometry and attitude, all joints, efforts) never leaves the fast path, also
+    with a measured sinkage and load (used while fresh), and a bad message leaves it for that message only."""
     p = Pipeline(PipelineConfig.from_parameters(GRANITE))
     taken = []
     orig = p._joint_one
@@ -192,9 +192,17 @@ def test_one_message_path_is_taken_for_ordinary_messages() -> None:
         if i % 2 == 0:
             p.on_odometry(t, 0.3, 0.0, 0.0)
             p.on_imu(t, (0.0, 0.0, 0.0, 1.0), None)
+        if i == 100:
+            p.on_wheel_measurement(t, "fl", 0.012, load_n=150.0)
         r = p.on_joint_state(t, JOINTS4, [3.5] * 4, [1.0] * 4)
         assert len(r.wheels) == 1 and r.wheels.slip_valid.all()
+        fresh = 100 <= i < 200 and t - (5 * S + 101 * 5 * MS) <= 0.5 * S  # alignment.max_measurement_age_s
+        assert r.wheels.sinkage_measured[0].tolist() == [fresh, False, False, False], i
+        assert r.wheels.load_measured[0].tolist() == [fresh, False, False, False], i
+        if fresh:
+            assert r.wheels.sinkage_m[0, 0] == 0.012 and r.wheels.load_n[0, 0] == 150.0
     assert len(taken) == 200
-    p.on_wheel_measurement(t, "fl", 0.01)
-    p.on_joint_state(t + 5 * MS, JOINTS4, [3.5] * 4, [1.0] * 4)
+    p.on_joint_state(t + 5 * MS, JOINTS4[:3], [3.5] * 3, [1.0] * 3)  # a wheel missing: the chunk path
     assert len(taken) == 200
+    p.on_joint_state(t + 10 * MS, JOINTS4, [3.5] * 4, [1.0] * 4)
+    assert len(taken) == 201
