@@ -2,8 +2,10 @@
 
 1. Node callback latency: the rclpy node in an executor, fed /joint_states at 200 Hz (plus /odom and
    /imu at 100 Hz) by a driver node in the same process; the duration of each joint-state callback
-   (pipeline + message construction + publishing of 2 N messages) is measured inside the node.
-   4 and 6 wheels. Target: p99 <= 2 ms.
+   (pipeline + packing and publishing of 2 N messages, and of the SoilEstimate on estimator updates) is
+   measured inside the node. 4 and 6 wheels. Target: p99 <= 2 ms. Also printed: the joint-state
+   callbacks that made an estimator update (every estimator.sample_period_s), and the odometry and IMU
+   callbacks.
 2. Replay speed: a synthetic 4-wheel bag (/joint_states, /odom and /imu at 100 Hz each, GRANITE on
    dry sand, tests/rover_bag_factory.py), replayed (a) reading + pipeline only, (b) with all outputs
    (mcap, CSV), (c) (a) without the online estimator. Figures: bag seconds per wall second (x real
@@ -96,14 +98,28 @@ def bench_node(n_wheels: int, seconds: float) -> dict[str, float]:
     rclpy.init(context=ctx)
     node = TerramechNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
     durations: list[float] = []
+    with_soil: list[bool] = []  # the callback made an online estimator update (and published SoilEstimate)
+    other: dict[str, list[float]] = {"odom": [], "imu": []}
     orig = node._on_joint
+    soil_log = node.pipeline._soil_log
 
     def timed(msg):
+        k = len(soil_log)
         t = time.perf_counter()
         orig(msg)
         durations.append(time.perf_counter() - t)
+        with_soil.append(len(soil_log) != k)
+
+    def timed_other(name, fn):
+        def cb(msg):
+            t = time.perf_counter()
+            fn(msg)
+            other[name].append(time.perf_counter() - t)
+        return cb
 
     node.sub_joint.callback = timed  # rclpy calls subscription.callback
+    node.sub_odom.callback = timed_other("odom", node._on_odom)
+    node.sub_imu.callback = timed_other("imu", node._on_imu)
     drv = rclpy.create_node("bench_driver", context=ctx)
     pj = drv.create_publisher(JointState, "/joint_states", 50)
     po = drv.create_publisher(Odometry, "/odom", 50)
@@ -148,6 +164,9 @@ def bench_node(n_wheels: int, seconds: float) -> dict[str, float]:
     while time.time() < warm:
         ex.spin_once(timeout_sec=0.01)
     durations.clear()
+    with_soil.clear()
+    for v in other.values():
+        v.clear()
     k["j"] = 0
     end = time.time() + seconds
     while time.time() < end:
@@ -157,9 +176,15 @@ def bench_node(n_wheels: int, seconds: float) -> dict[str, float]:
     drv.destroy_node()
     rclpy.shutdown(context=ctx)
     ms = [d * 1e3 for d in durations]
+    soil_ms = [v for v, f in zip(ms, with_soil) if f]
     _ = t0
-    return {"wheels": n_wheels, "callbacks": len(ms), "rate_hz": len(ms) / seconds, "p50_ms": pct(ms, 50),
-            "p90_ms": pct(ms, 90), "p99_ms": pct(ms, 99), "max_ms": max(ms), "mean_ms": statistics.fmean(ms)}
+    out = {"wheels": n_wheels, "callbacks": len(ms), "rate_hz": len(ms) / seconds, "p50_ms": pct(ms, 50),
+           "p90_ms": pct(ms, 90), "p99_ms": pct(ms, 99), "max_ms": max(ms), "mean_ms": statistics.fmean(ms),
+           "soil_callbacks": len(soil_ms), "soil_p50_ms": pct(soil_ms, 50) if soil_ms else float("nan")}
+    for name, v in other.items():
+        v = [d * 1e3 for d in v]
+        out[f"{name}_p50_ms"], out[f"{name}_p99_ms"] = (pct(v, 50), pct(v, 99)) if v else (float("nan"),) * 2
+    return out
 
 
 # ---------------------------------------------------------------------------------------- replay
@@ -261,6 +286,9 @@ def main() -> int:
             print(f"node {n} wheels @200 Hz joint states: {r['callbacks']} callbacks ({r['rate_hz']:.0f} Hz), "
                   f"latency p50 {r['p50_ms']:.3f} ms, p90 {r['p90_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms, "
                   f"max {r['max_ms']:.2f} ms (target p99 <= 2 ms)")
+            print(f"  of which {r['soil_callbacks']} with an estimator update: p50 {r['soil_p50_ms']:.3f} ms; "
+                  f"odometry callbacks p50/p99 {r['odom_p50_ms']:.3f}/{r['odom_p99_ms']:.3f} ms, "
+                  f"IMU {r['imu_p50_ms']:.3f}/{r['imu_p99_ms']:.3f} ms")
     if "replay" in parts:
         with tempfile.TemporaryDirectory() as d:
             for r in bench_replay(args.replay_seconds, Path(d)):
