@@ -6,12 +6,18 @@ per-wheel measurements (measured sinkage and load) and returns plain records: pe
 (:class:`WheelStateBatch` / :class:`WheelState`), soil estimates (:class:`SoilEstimateRecord`),
 rate-limited warnings (:class:`WarningRecord`) and diagnostics (:class:`DiagnosticsRecord`).
 
-One code path
+One set of formulas
     Every input is processed by the same vectorised functions, whether it comes one message at a
     time (the node: ``on_joint_state``, ``on_odometry``, ``on_imu``, ``on_wheel_measurement``) or as
     a chunk of many messages in arrival order (replay: :meth:`Pipeline.process`). A single message
     is a chunk of length one, so the node and the replay produce the same numbers. All per-state
     arithmetic is element-wise (no reductions across states), hence independent of the batch size.
+    The one exception is the node's latency path: an ordinary joint-state message (all wheels' joints
+    with velocities, a new stamp) is computed by :meth:`Pipeline._joint_one`, the same operations in the
+    same order on Python floats (numpy's per-call overhead would dominate one message), with the
+    equilibrium and forces still vectorised over the wheels. Flags, warnings, diagnostics and estimator
+    updates are identical, numbers equal to round-off (math's cos/sin against numpy's); tested against
+    the chunk path on mixed good and bad streams (test_pipeline_one_message.py).
 
 Per wheel and per joint-state sample
     * wheel spin w = velocity_scale * joint velocity [rad/s]; measured torque = effort_scale * effort;
