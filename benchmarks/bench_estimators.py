@@ -164,7 +164,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"OnlineSoilEstimator.absorb (janosi, no state)    {us(t['absorb'])}")
     print(f"OnlineSoilEstimator.state                        {us(t['state'])}")
     print(f"OnlineSoilEstimator.update_many, per sample      {us(t['update_many/1000'])}")
-    print(f"OnlineSoilEstimator.update, skid (K_sigma row)   {us(t['skid'])}")
+    flag = "within target" if t["skid"] <= 20e-6 else "ABOVE TARGET"
+    print(f"OnlineSoilEstimator.update, skid (K_sigma row)   {us(t['skid'])}  [{flag}]")
 
     # --- closed forms per second --------------------------------------------------------------------------
     m = 100_000

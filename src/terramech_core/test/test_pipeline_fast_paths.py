@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from terramech_core.estimators.online import OnlineSoilEstimator
-from terramech_core.estimators.rls import RecursiveLeastSquares
+from terramech_core.estimators.rls import RecursiveLeastSquares, excitation_measure
 from terramech_core.pipeline import (
     _NO_STAMP,
     Pipeline,
@@ -122,18 +122,28 @@ def _reference_rls_step(rls: RecursiveLeastSquares, phi: list[float], y: float) 
     rls._count += 1
 
 
+@pytest.mark.parametrize("n_params", [1, 2])
 @pytest.mark.parametrize("forgetting", [1.0, 0.98])
-def test_two_parameter_rls_step_is_the_general_loop(forgetting: float) -> None:
+def test_unrolled_rls_steps_are_the_general_loop(forgetting: float, n_params: int) -> None:
     rng = np.random.default_rng(5)
-    fast = RecursiveLeastSquares(2, forgetting=forgetting, initial_covariance=1e4, max_covariance_trace=2e4)
-    ref = RecursiveLeastSquares(2, forgetting=forgetting, initial_covariance=1e4, max_covariance_trace=2e4)
-    for _ in range(300):
-        phi = [float(v) for v in rng.normal(size=2)]
-        y = float(phi[0] * 1.5 - phi[1] * 0.3 + 0.01 * rng.normal())
+    fast = RecursiveLeastSquares(n_params, forgetting=forgetting, initial_covariance=1e4, max_covariance_trace=2e4)
+    ref = RecursiveLeastSquares(n_params, forgetting=forgetting, initial_covariance=1e4, max_covariance_trace=2e4)
+    for k in range(300):
+        phi = [float(v) for v in rng.normal(size=n_params)]
+        if k % 50 == 7:
+            phi[0] = -0.0  # signed zeros: the sums start from 0.0 as in the loop
+        y = float(phi[0] * 1.5 - phi[-1] * 0.3 + 0.01 * rng.normal())
         fast.update(phi, y)
         _reference_rls_step(ref, phi, y)
         for name in ("_x", "_P", "_R", "_R2", "_J", "_neff", "_nis", "_count"):
             assert getattr(fast, name) == getattr(ref, name), name
+    # the unrolled summaries: the general formulas (fsum loops, excitation_measure)
+    cov = fast._covariance_lists()
+    P, R2, s2 = ref._P, ref._R2, ref.noise_variance
+    rng_n = range(n_params)
+    pr = [[math.fsum(P[i][k] * R2[k][j] for k in rng_n) for j in rng_n] for i in rng_n]
+    assert cov == [[s2 * math.fsum(pr[i][k] * P[k][j] for k in rng_n) for j in rng_n] for i in rng_n]
+    assert fast.excitation == excitation_measure(np.array(ref._R))
 
 
 def test_update_many_input_errors_unchanged() -> None:

@@ -269,21 +269,25 @@ def skid_basis_row(
     tan_phi = math.tan(friction_angle)
     u, wu = unit_nodes_list(int(n_nodes))
     zc = zs = kzs = kzc = ks = kc = 0.0
-    # the nodes of linear_skid_basis: rear [-theta_2, 0] and front [0, theta_1]
-    nodes = [(-t2 * (1.0 - ui), t2 * wi) for ui, wi in zip(u, wu)] + [
-        (t1 * ui, t1 * wi) for ui, wi in zip(u, wu)
-    ]
-    for th, w in nodes:
-        sin_t, cos_t = math.sin(th), math.cos(th)
-        zw = k * (t1 - th) * (th + t2) * w
-        j = r * ((t1 - th) - q * (sin1 - sin_t))
-        kap = math.copysign(-math.expm1(-abs(j) / shear_modulus), j)
-        zc += zw * cos_t
-        zs += zw * sin_t
-        kzs += kap * zw * sin_t
-        kzc += kap * zw * cos_t
-        ks += kap * w * sin_t
-        kc += kap * w * cos_t
+    sin, cos, expm1, copysign = math.sin, math.cos, math.expm1, math.copysign  # local names: per-sample loop
+    # the nodes of linear_skid_basis: rear [-theta_2, 0] and front [0, theta_1]; the products in the same
+    # order as written out before (kap * zw * sin_t = (kap * zw) * sin_t), so the same floats
+    for span_k, rear in ((t2, True), (t1, False)):
+        for ui, wi in zip(u, wu):
+            th = -t2 * (1.0 - ui) if rear else t1 * ui
+            w = span_k * wi
+            sin_t, cos_t = sin(th), cos(th)
+            zw = k * (t1 - th) * (th + t2) * w
+            j = r * ((t1 - th) - q * (sin1 - sin_t))
+            kap = copysign(-expm1(-abs(j) / shear_modulus), j)
+            zc += zw * cos_t
+            zs += zw * sin_t
+            kzw = kap * zw
+            kzs += kzw * sin_t
+            kzc += kzw * cos_t
+            kw = kap * w
+            ks += kw * sin_t
+            kc += kw * cos_t
     rb = r * width
     return rb * (zc + tan_phi * kzs), rb * ks, rb * (tan_phi * kzc - zs), rb * kc
 

@@ -236,6 +236,8 @@ class RecursiveLeastSquares:
                 lam = 1.0  # anti-windup: no forgetting while the covariance is this large
         if n == 2:  # unrolled (the online c/phi estimator): the same operations in the same order
             return self._update_2(phi[0], phi[1], y, lam)
+        if n == 1:  # unrolled likewise (the online K_sigma estimator)
+            return self._update_1(phi[0], y, lam)
         pphi = []
         q = 0.0
         e = y
@@ -263,6 +265,27 @@ class RecursiveLeastSquares:
                 pp = pi * phi[j]
                 ri[j] = lam * ri[j] + pp
                 r2i[j] = lam2 * r2i[j] + pp
+        self._J = lam * self._J + e * e * lam / denom
+        self._neff = lam * self._neff + 1.0
+        self._count += 1
+        return e
+
+    def _update_1(self, f0: float, y: float, lam: float) -> float:
+        """:meth:`update` for n = 1 without loops (bit-identical, as :meth:`_update_2`)."""
+        x, p0, r0, s0 = self._x, self._P[0], self._R[0], self._R2[0]
+        g0 = 0.0 + p0[0] * f0
+        q = 0.0 + f0 * g0
+        e = y - f0 * x[0]
+        denom = lam + q
+        if self._neff > 2.0 and self._J > 0.0:
+            s2 = self._J / (self._neff - 1)
+            self._nis = 0.9 * self._nis + 0.1 * (e * e / (s2 * (1.0 + q / lam)))
+        k0 = g0 / denom
+        x[0] += k0 * e
+        p0[0] = (p0[0] - k0 * g0) * (1.0 / lam)
+        pp = f0 * f0
+        r0[0] = lam * r0[0] + pp
+        s0[0] = (lam * lam) * s0[0] + pp
         self._J = lam * self._J + e * e * lam / denom
         self._neff = lam * self._neff + 1.0
         self._count += 1
@@ -361,6 +384,8 @@ class RecursiveLeastSquares:
         if self.n_params == 2:
             r = self._R
             return _excitation_2x2(r[0][0], r[0][1], r[1][1])
+        if self.n_params == 1:  # excitation_measure of a 1 x 1 matrix
+            return 1.0 if self._R[0][0] > 0.0 else 0.0
         return excitation_measure(self._R)
 
     def _covariance_lists(self) -> list[list[float]] | None:
@@ -379,6 +404,8 @@ class RecursiveLeastSquares:
                 [s2 * (a00 * p00 + a01 * p10), s2 * (a00 * p01 + a01 * p11)],
                 [s2 * (a10 * p00 + a11 * p10), s2 * (a10 * p01 + a11 * p11)],
             ]
+        if n == 1:  # (an fsum of one term is the term)
+            return [[s2 * ((P[0][0] * R2[0][0]) * P[0][0])]]
         rng = range(n)
         pr = [[math.fsum(P[i][k] * R2[k][j] for k in rng) for j in rng] for i in rng]
         return [[s2 * math.fsum(pr[i][k] * P[k][j] for k in rng) for j in rng] for i in rng]
