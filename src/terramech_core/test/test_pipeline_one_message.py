@@ -15,8 +15,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from terramech_core.pipeline import Pipeline, PipelineConfig, StepResult
+from terramech_core.presets import SOILS, soil_preset
 
 MS = 1_000_000
 S = 1_000_000_000
@@ -50,7 +53,8 @@ EXACT = ("stamp_ns", "seq", "recv_ns", "slip_valid", "regime", "flags", "sinkage
 GARBAGE = [math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0]
 
 
-def _stream(rng: np.random.Generator, joints: list[str], n: int, measurements: bool) -> list[tuple[str, tuple]]:
+def _stream(rng: np.random.Generator, joints: list[str], n: int, measurements: bool,
+            wheels: tuple[str, ...] = ("fl", "fr", "rl", "rr")) -> list[tuple[str, tuple]]:
     """Messages in arrival order: (kind, args) with receive time = the stamp unless noted."""
     ev: list[tuple[str, tuple]] = []
     t = 3 * S
@@ -76,7 +80,7 @@ def _stream(rng: np.random.Generator, joints: list[str], n: int, measurements: b
                 q = (0.5, 0.5, 0.5, 0.9)  # not a unit quaternion
             ev.append(("imu", (t, q, a, recv)))
         elif measurements and u < 0.38:
-            w = ["fl", "fr", "rl", "rr", "zz"][int(rng.integers(0, 5))]
+            w = [*wheels, "zz"][int(rng.integers(0, len(wheels) + 1))]
             ev.append(("meas", (t, w, float(rng.choice([0.01, 0.02, math.nan, -1.0])),
                                 float(rng.choice([100.0, math.nan, 1e9])), recv)))
         else:
@@ -146,12 +150,17 @@ def _same(got: StepResult, ref: StepResult, where: str) -> None:
 @pytest.mark.parametrize("measurements", [False, True])
 def test_one_message_path_equals_chunk_path(case: str, seed: int, measurements: bool) -> None:
     params = CASES[case]
+    used = _compare(params, _stream(np.random.default_rng(seed), list(params["wheels.joints"]), 700, measurements))
+    # the comparison covers both paths, warnings and estimator updates
+    assert used["joint"] * 0.3 < used["fast"] < used["joint"], used
+    assert used["soil"] > 3 and used["warnings"] > 10, used
+
+
+def _compare(params: dict, events: list[tuple[str, tuple]]) -> dict[str, int]:
+    """Feed ``events`` to a pipeline with and one without the one-message path; every result must agree."""
     fast = Pipeline(PipelineConfig.from_parameters(params))
     slow = Pipeline(PipelineConfig.from_parameters(params))
     slow.one_message_path = False
-    joints = list(params["wheels.joints"])
-    rng = np.random.default_rng(seed)
-    events = _stream(rng, joints, 700, measurements)
     used = {"fast": 0, "joint": 0, "states": 0, "soil": 0, "warnings": 0}
     calls = 0
     orig = fast._joint_one
@@ -174,9 +183,37 @@ def test_one_message_path_equals_chunk_path(case: str, seed: int, measurements: 
             now = a[-1]
             assert fast.diagnostics(now) == slow.diagnostics(now), f"diagnostics after event {i}"
     used["fast"] = calls
-    # the comparison covers both paths, warnings and estimator updates
-    assert used["joint"] * 0.3 < used["fast"] < used["joint"], used
-    assert used["soil"] > 3 and used["warnings"] > 10, used
+    return used
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(1, 7), two_sizes=st.booleans(), soil=st.sampled_from(sorted(SOILS)),
+       geometry=st.sampled_from(["wong_reece", "seed001"]), criterion=st.sampled_from(["mohr_coulomb", "modified"]),
+       law=st.sampled_from(["bekker", "reece"]), rear=st.sampled_from([0.0, 0.3, 1.0]),
+       tilt=st.sampled_from(["imu", "none"]), eps=st.sampled_from([0.0, 0.02]), inertia=st.sampled_from([0.0, 0.05]),
+       estimator=st.booleans(), seed=st.integers(0, 2**16))
+def test_one_message_path_on_random_vehicles(n: int, two_sizes: bool, soil: str, geometry: str, criterion: str,
+                                             law: str, rear: float, tilt: str, eps: float, inertia: float,
+                                             estimator: bool, seed: int) -> None:
+    """Other wheel counts, layouts, sizes, scales, soils and model options: the paths still agree."""
+    rng = np.random.default_rng(seed)
+    if law == "reece" and soil_preset(soil).k_c_prime is None:
+        law = "bekker"  # the preset has no Reece coefficients
+    names = [f"w{i}" for i in range(n)]
+    radius = [0.1 + (0.05 * (i % 2) if two_sizes else 0.0) for i in range(n)]
+    params = {
+        "wheels.names": names, "wheels.joints": [f"{w}_joint" for w in names],
+        "wheels.x": [float(v) for v in rng.uniform(-0.6, 0.6, n)], "wheels.y": [float(v) for v in rng.uniform(-0.4, 0.4, n)],
+        "wheels.radius": radius, "wheels.width": [0.5 * r + 0.05 for r in radius],
+        "wheels.velocity_scale": [float(v) for v in rng.choice([1.0, -1.0, 0.5], n)],
+        "wheels.effort_scale": [float(v) for v in rng.choice([1.0, 0.0, 2.0], n)],
+        "vehicle.mass_kg": float(rng.uniform(5.0, 40.0) * n), "vehicle.com_z": float(rng.uniform(0.0, 0.3)),
+        "model.soil_preset": soil, "model.geometry": geometry, "model.shear_criterion": criterion,
+        "model.pressure_sinkage": law, "model.rear_angle_ratio": rear, "tilt.source": tilt,
+        "kinematics.speed_eps_mps": eps, "estimator.wheel_inertia_kg_m2": inertia, "estimator.enabled": estimator,
+    }
+    used = _compare(params, _stream(rng, list(params["wheels.joints"]), 160, bool(seed % 2), tuple(names)))
+    assert used["fast"] > 0, used
 
 
 def test_one_message_path_is_taken_for_ordinary_messages() -> None:
