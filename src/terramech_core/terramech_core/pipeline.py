@@ -1326,7 +1326,8 @@ def _cumulative(recv: np.ndarray, flags: np.ndarray) -> np.ndarray | None:
 
 class _StreamLog:
     """Receive times and acceptance of one input stream; queries are exact for any time not older
-    than the trimmed part (the node trims every call, replay after its diagnostics)."""
+    than the trimmed part (the node trims every call, replay after its diagnostics), in any order of the
+    receive times (sorted parts are bisected, others masked)."""
 
     def __init__(self, name: str) -> None:
         self.name = name
@@ -1336,10 +1337,29 @@ class _StreamLog:
         self.base_total = 0       # counts of trimmed parts
         self.base_accepted = 0
         self.base_last = _NO_STAMP
+        # single messages (the node) are gathered into ascending blocks of up to _CUM_MIN: a query then
+        # bisects a few blocks instead of visiting every message (the same counts: a block is sorted)
+        self._pend_t: list[int] = []
+        self._pend_ok: list[bool] = []
 
     def add(self, recv: np.ndarray, accepted: np.ndarray) -> None:
-        if recv.size:
+        if recv.size == 1:
+            t = int(recv[0])
+            if self._pend_t and t < self._pend_t[-1]:
+                self._flush()
+            self._pend_t.append(t)
+            self._pend_ok.append(bool(accepted[0]))
+            if len(self._pend_t) >= _CUM_MIN:
+                self._flush()
+        elif recv.size:
+            self._flush()
             self.parts.append((recv, accepted, _cumulative(recv, accepted)))
+
+    def _flush(self) -> None:
+        if self._pend_t:
+            recv, ok = np.array(self._pend_t, dtype=np.int64), np.array(self._pend_ok, dtype=bool)
+            self._pend_t, self._pend_ok = [], []
+            self.parts.append((recv, ok, _cumulative(recv, ok)))
 
     def trim(self, before_ns: int) -> None:
         while len(self.parts) > 1 and int(self.parts[0][0][-1]) < before_ns:
@@ -1350,14 +1370,16 @@ class _StreamLog:
 
     def window(self, t0: int, t1: int) -> tuple[int, int]:
         """(messages, accepted) received in (t0, t1]."""
+        self._flush()
         n = acc = 0
         for recv, ok, cum in self.parts:
-            if recv[-1] <= t0 or recv[0] > t1:
-                continue
-            if recv.size == 1:  # inside (t0, t1] by the test above
-                n += 1
-                acc += bool(ok[0])
+            if recv.size == 1:
+                if t0 < recv[0] <= t1:
+                    n += 1
+                    acc += bool(ok[0])
             elif cum is not None:  # sorted: the selection is the slice [i0, i1)
+                if recv[-1] <= t0 or recv[0] > t1:
+                    continue
                 i0, i1 = recv.searchsorted((t0, t1), side="right").tolist()
                 n += i1 - i0
                 acc += int(cum[i1] - cum[i0])
@@ -1372,13 +1394,18 @@ class _StreamLog:
         return self.base_total + n, self.base_accepted + acc
 
     def last_recv_before(self, t: int) -> int:
+        self._flush()
         best = self.base_last if self.base_last <= t else _NO_STAMP
-        for recv, _ok, _cum in self.parts:
-            if recv[0] > t:
-                break
-            k = int(recv.searchsorted(t, side="right")) - 1
-            if k >= 0:
+        for recv, _ok, cum in self.parts:
+            if recv[0] > t and (cum is not None or recv.size == 1):  # sorted: all later
+                continue
+            if cum is not None:
+                k = int(recv.searchsorted(t, side="right")) - 1
                 best = max(best, int(recv[k]))
+            else:  # short or not sorted
+                sel = recv[recv <= t]
+                if sel.size:
+                    best = max(best, int(sel.max()))
         return best
 
 
@@ -1478,6 +1505,7 @@ class Pipeline:
         # (recv_ns (M,), slip_valid (M,N), model_valid (M,N), flags (M,N), and the cumulative counts of
         # slip_valid and model_valid (see _cumulative))
         self._wheel_counts: deque[tuple[np.ndarray, ...]] = deque()
+        self._wheel_pending: list[tuple[np.ndarray, ...]] = []  # one-row parts, gathered as in _StreamLog
         self._soil_log: deque[SoilEstimateRecord] = deque()
         self._soil_sorted = True  # receive times of _soil_log never decreased: diagnostics() may bisect
         self._soil_before: SoilEstimateRecord | None = None  # latest record trimmed from the log
@@ -1723,7 +1751,7 @@ class Pipeline:
             entry_angle_rad=fl2[5:6], exit_angle_rad=fl2[6:7], load_n=fl2[7:8], load_measured=np.array([w_meas]),
             drawbar_pull_n=fl2[8:9], torque_predicted_nm=fl2[9:10], torque_measured_nm=fl2[10:11],
             torque_measured_valid=np.array([t_okl]), torque_residual_nm=fl2[11:12], model_valid=mv_a)
-        self._wheel_counts.append((recv_a, sv_a, mv_a, fl_a, None, None))  # _cumulative: None for one row
+        self._add_wheel_counts(recv_a, sv_a, mv_a, fl_a)
         warnings: list[WarningRecord] = []
         anyall = 0
         for f in flags:
@@ -2124,8 +2152,7 @@ class Pipeline:
             torque_predicted_nm=_clean(tq), torque_measured_nm=torque_meas, torque_measured_valid=t_ok,
             torque_residual_nm=_clean(resid), model_valid=model_valid)
         results.append(wsb)
-        self._wheel_counts.append((recv, slip_valid, model_valid, flags, _cumulative(recv, slip_valid),
-                                   _cumulative(recv, model_valid)))
+        self._add_wheel_counts(recv, slip_valid, model_valid, flags)
 
         self._wheel_warnings(flags, recv, warnings)
 
@@ -2424,9 +2451,33 @@ class Pipeline:
             self._soil_before = self._soil_log.popleft()
 
     # ------------------------------------------------------------------------------ diagnostics
+    def _add_wheel_counts(self, recv: np.ndarray, slip_valid: np.ndarray, model_valid: np.ndarray,
+                          flags: np.ndarray) -> None:
+        """Log the rows' slip / model validity and flags (M, N) for :meth:`_wheel_window`; one-row parts are
+        gathered into ascending blocks of up to _CUM_MIN rows (the node: one part per message)."""
+        pend = self._wheel_pending
+        if recv.size == 1:
+            if pend and int(recv[0]) < int(pend[-1][0][0]):
+                self._flush_wheel_counts()
+            pend.append((recv, slip_valid, model_valid, flags))
+            if len(pend) >= _CUM_MIN:
+                self._flush_wheel_counts()
+        elif recv.size:
+            self._flush_wheel_counts()
+            self._wheel_counts.append((recv, slip_valid, model_valid, flags, _cumulative(recv, slip_valid),
+                                       _cumulative(recv, model_valid)))
+
+    def _flush_wheel_counts(self) -> None:
+        pend = self._wheel_pending
+        if pend:
+            recv, sv, mv, fl = (np.concatenate(a) for a in zip(*pend))
+            pend.clear()
+            self._wheel_counts.append((recv, sv, mv, fl, _cumulative(recv, sv), _cumulative(recv, mv)))
+
     def _wheel_window(self, t0: int, t1: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """Joint-state samples received in (t0, t1], and per wheel (N,): slip-valid and model-valid counts and
         the OR of the flags. Sorted parts are sliced by bisection, single samples gathered, others masked."""
+        self._flush_wheel_counts()
         n = self.n
         cnt = 0
         sv = np.zeros(n, dtype=np.int64)
@@ -2434,11 +2485,12 @@ class Pipeline:
         fl = np.zeros(n, dtype=np.int64)
         singles: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         for r, s_ok, m_ok, flags, cum_s, cum_m in self._wheel_counts:
-            if not (r.size and int(r[-1]) > t0 and int(r[0]) <= t1):
-                continue
-            if r.size == 1:  # inside the window by the test above
-                singles.append((s_ok, m_ok, flags))
-            elif cum_s is not None and cum_m is not None:
+            if r.size == 1:
+                if t0 < int(r[0]) <= t1:
+                    singles.append((s_ok, m_ok, flags))
+            elif cum_s is not None and cum_m is not None:  # sorted: the rows [i0, i1)
+                if not (int(r[-1]) > t0 and int(r[0]) <= t1):
+                    continue
                 i0, i1 = r.searchsorted((t0, t1), side="right").tolist()
                 if i1 > i0:
                     cnt += i1 - i0

@@ -18,7 +18,6 @@ from terramech_core.pipeline import (
     _NO_STAMP,
     Pipeline,
     PipelineConfig,
-    _cumulative,
     _StreamLog,
 )
 
@@ -35,7 +34,11 @@ def _parts(rng: np.random.Generator) -> list[np.ndarray]:
     long_unsorted = rng.integers(1000, 2000, 200)
     short = np.sort(rng.integers(2000, 2100, 10))
     singles = [np.array([t]) for t in (2100, 2100, 2150, 2300)]
-    return [long_sorted, long_unsorted, short, *singles, np.sort(rng.integers(2300, 3000, 100))]
+    # a run of single messages (the node): gathered into blocks of up to 64, broken where time goes back
+    run = np.sort(rng.integers(3000, 4000, 150))
+    run[70:75] -= 200
+    return [long_sorted, long_unsorted, short, *singles, np.sort(rng.integers(2300, 3000, 100)),
+            *(np.array([t]) for t in run), np.array([4100])]
 
 
 def test_stream_log_window_equals_masks() -> None:
@@ -46,16 +49,17 @@ def test_stream_log_window_equals_masks() -> None:
     for p, ok in zip(parts, oks):
         log.add(p.astype(np.int64), ok)
     assert any(c is not None for _r, _o, c in log.parts)  # the bisection path is exercised
+    assert any(r.size == 64 and c is not None and r[0] >= 2800 for r, _o, c in log.parts)  # a block of singles
     for t0, t1 in [(-1, 3000), (100, 500), (500, 1500), (1999, 2100), (2100, 2150), (2099, 2300), (5, 5),
-                   (2500, 100), (_NO_STAMP, 2200)]:
+                   (2500, 100), (_NO_STAMP, 2200), (2900, 3500), (3100, 3300), (3400, 5000), (_NO_STAMP, 5000)]:
         n = acc = 0
         for p, ok in zip(parts, oks):
-            if p[-1] <= t0 or p[0] > t1:  # the parts' filter (the log assumes ascending receive times)
-                continue
             m = (p > t0) & (p <= t1)
             n += int(m.sum())
             acc += int((m & ok).sum())
         assert log.window(t0, t1) == (n, acc)
+        last = max((int(p[p <= t1].max()) for p in parts if (p <= t1).any()), default=_NO_STAMP)
+        assert log.last_recv_before(t1) == last
 
 
 def test_wheel_window_equals_masks() -> None:
@@ -68,13 +72,12 @@ def test_wheel_window_equals_masks() -> None:
         sv, mv = rng.random((r.size, 4)) < 0.6, rng.random((r.size, 4)) < 0.8
         fl = rng.integers(0, 1 << 13, (r.size, 4))
         data.append((r, sv, mv, fl))
-        pipe._wheel_counts.append(  # as _segment appends them
-            (r, sv, mv, fl, _cumulative(r, sv), _cumulative(r, mv)))
-    for t0, t1 in [(-1, 3000), (100, 500), (500, 1500), (1999, 2100), (2099, 2300), (5, 5), (2500, 100)]:
+        pipe._add_wheel_counts(r, sv, mv, fl)  # as _segment and _joint_one log them
+    assert any(r.size == 64 and c is not None for r, _s, _m, _f, c, _c2 in pipe._wheel_counts)
+    for t0, t1 in [(-1, 3000), (100, 500), (500, 1500), (1999, 2100), (2099, 2300), (5, 5), (2500, 100),
+                   (2900, 3500), (3100, 3300), (3400, 5000), (-1, 5000)]:
         cnt, sv_n, mv_n, fl_n = 0, np.zeros(4, np.int64), np.zeros(4, np.int64), np.zeros(4, np.int64)
         for r, sv, mv, fl in data:
-            if not (r[-1] > t0 and r[0] <= t1):
-                continue
             m = (r > t0) & (r <= t1)
             cnt += int(m.sum())
             sv_n += sv[m].sum(axis=0)
