@@ -15,9 +15,11 @@ One set of formulas
     The one exception is the node's latency path: an ordinary joint-state message (all wheels' joints
     with velocities, a new stamp) is computed by :meth:`Pipeline._joint_one`, the same operations in the
     same order on Python floats (numpy's per-call overhead would dominate one message), with the
-    equilibrium and forces still vectorised over the wheels. Flags, warnings, diagnostics and estimator
-    updates are identical, numbers equal to round-off (math's cos/sin against numpy's); tested against
-    the chunk path on mixed good and bad streams (test_pipeline_one_message.py).
+    equilibrium and forces still vectorised over the wheels; odometry and IMU messages with a new stamp
+    likewise by :meth:`Pipeline._odom_one` and :meth:`Pipeline._imu_one`. Flags, warnings, diagnostics
+    and estimator updates are identical, numbers equal to round-off (math's cos/sin/atan2 against
+    numpy's); tested against the chunk path on mixed good and bad streams and random vehicles
+    (test_pipeline_one_message.py).
 
 Per wheel and per joint-state sample
     * wheel spin w = velocity_scale * joint velocity [rad/s]; measured torque = effort_scale * effort;
@@ -78,7 +80,17 @@ _EMPTY_I = np.zeros(0, dtype=np.int64)
 _EMPTY_F = np.zeros(0)
 _TRUE1 = np.ones(1, dtype=bool)
 _TRUE1.flags.writeable = False
+_FALSE1 = np.zeros(1, dtype=bool)
+_FALSE1.flags.writeable = False
 _isfinite = math.isfinite
+
+
+def _floats_or_none(values: Sequence[Any]) -> list[float] | None:
+    """The values as Python floats, or None if one is not a number (the chunk path then deals with it)."""
+    try:
+        return [float(v) for v in values]
+    except (TypeError, ValueError):
+        return None
 
 
 def _fin(x: float) -> float:
@@ -1487,8 +1499,10 @@ class Pipeline:
         self._wheel_lists = (self.vscale.tolist(), self.escale.tolist(), self.radius.tolist(), self.x.tolist(),
                              self.y.tolist())
         self._g_lists = (self.G[:, 0].tolist(), self.G[:, 1].tolist(), self.G[:, 2].tolist())
-        #: ordinary joint states one at a time take :meth:`_joint_one` (False: always the chunk path)
+        #: ordinary joint states, odometry and IMU messages one at a time take :meth:`_joint_one`,
+        #: :meth:`_odom_one`, :meth:`_imu_one` (False: always the chunk path)
         self.one_message_path = True
+        self._no_wheels = WheelStateBatch.empty(self.names)
         self._group_of = np.zeros(self.n, dtype=np.int64)
         for g, (members, _t) in enumerate(self._groups):
             self._group_of[members] = g
@@ -1765,6 +1779,80 @@ class Pipeline:
         self.trim()
         return StepResult(wsb, soil, warnings)
 
+    def _odom_one(self, stamp: int, recv: int, vx: float, vy: float, wz: float) -> StepResult:
+        """The odometry part of :meth:`_segment` (and :meth:`process` around it) for one message stamped
+        after the last one (no reset, no backwards or duplicate stamp), on Python floats."""
+        c = self.config
+        self._next_seq()
+        self._latest_recv = max(self._latest_recv, recv)
+        self._carry.odom_last = stamp
+        finite = _isfinite(vx) and _isfinite(vy) and _isfinite(wz)
+        absurd = finite and (abs(vx) > c.max_body_speed_mps or abs(vy) > c.max_body_speed_mps
+                             or abs(wz) > c.max_yaw_rate_radps)
+        ok = finite and not absurd
+        recv_a = np.array([recv], dtype=np.int64)
+        self._logs["odometry"].add(recv_a, _TRUE1 if ok else _FALSE1)
+        warnings: list[WarningRecord] = []
+        for bad, issue in ((not finite, OdomIssue.NON_FINITE), (absurd, OdomIssue.ABSURD)):
+            if bad:
+                self._warn_times(f"odometry.{issue.name.lower()}", recv_a, _ODOM_TEXT[issue], warnings)
+        if ok:
+            self._carry.odom = (stamp, vx, vy, wz)
+        self.trim()
+        return StepResult(self._no_wheels, [], warnings)
+
+    def _imu_one(self, stamp: int, recv: int, qa: list[float]) -> StepResult:
+        """:meth:`_imu_segment` (and :meth:`process` around it) for one message stamped after the last one,
+        on Python floats (math's atan2 / asin where tilt_from_quaternion uses numpy's: equal to round-off)."""
+        c = self.config
+        carry = self._carry
+        self._next_seq()
+        self._latest_recv = max(self._latest_recv, recv)
+        carry.imu_last = stamp
+        warnings: list[WarningRecord] = []
+        recv_a = np.array([recv], dtype=np.int64)
+        valid = False
+        if c.tilt_source != "none":
+            qx, qy, qz, qw, ax, ay, az = qa
+            qn = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+            given = not (qx != qx and qy != qy and qz != qz and qw != qw)  # not all NaN
+            q_ok = given and _isfinite(qn) and abs(qn - 1.0) < 0.1
+            bad_q = given and not q_ok
+            nonfin = False
+            roll = pitch = 0.0
+            if q_ok:
+                qx, qy, qz, qw = qx / qn, qy / qn, qz / qn, qw / qn
+                roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+                pitch = math.asin(min(max(2.0 * (qw * qy - qz * qx), -1.0), 1.0))
+                valid = True
+            elif _isfinite(ax) and _isfinite(ay) and _isfinite(az):
+                # accelerometer tilt (low-pass filtered specific force), as in _imu_segment
+                g = c.gravity
+                fn = math.sqrt(ax * ax + ay * ay + az * az)
+                if 0.5 * g <= fn <= 1.5 * g:
+                    if carry.accel is None or (stamp - carry.accel[0]) * 1e-9 > c.max_imu_age_s:
+                        fx, fy, fz = ax, ay, az
+                    else:
+                        a = 1.0 - math.exp(-max(stamp - carry.accel[0], 0) * 1e-9 / c.tilt_time_constant_s)
+                        _, px, py, pz = carry.accel
+                        fx, fy, fz = px + a * (ax - px), py + a * (ay - py), pz + a * (az - pz)
+                    carry.accel = (stamp, fx, fy, fz)
+                    roll, pitch = tilt_from_specific_force(fx, fy, fz)
+                    valid = True
+            else:
+                nonfin = True
+            absurd = valid and (abs(roll) > c.max_tilt_rad or abs(pitch) > c.max_tilt_rad)
+            valid = valid and not absurd
+            for bad, issue in ((nonfin, ImuIssue.NON_FINITE), (bad_q, ImuIssue.BAD_QUATERNION),
+                               (absurd, ImuIssue.ABSURD_TILT)):
+                if bad:
+                    self._warn_times(f"imu.{issue.name.lower()}", recv_a, _IMU_TEXT[issue], warnings)
+            if valid:
+                carry.tilt = (stamp, roll, pitch)
+        self._logs["imu"].add(recv_a, _TRUE1 if valid else _FALSE1)
+        self.trim()
+        return StepResult(self._no_wheels, [], warnings)
+
     def _vidx_list(self, lay: JointLayout) -> list[int]:
         """The layout's joint index per wheel as a list (cached on the layout)."""
         idx = getattr(lay, "_idx_list", None)
@@ -1833,8 +1921,14 @@ class Pipeline:
             self._soil_log.append(rec)
 
     def on_odometry(self, stamp_ns: int, vx: float, vy: float, wz: float, recv_ns: int | None = None) -> StepResult:
-        """One nav_msgs/Odometry (twist in the child/base frame)."""
+        """One nav_msgs/Odometry (twist in the child/base frame). A stamped message newer than the last
+        takes :meth:`_odom_one` (the same checks on Python floats), any other the chunk path."""
         recv = int(stamp_ns if recv_ns is None else recv_ns)
+        stamp = int(stamp_ns)
+        if self.one_message_path and stamp != 0 and stamp > self._carry.odom_last:
+            twist = _floats_or_none((vx, vy, wz))
+            if twist is not None:
+                return self._odom_one(stamp, recv, *twist)
         ob = OdomBatch(_i64([self._next_seq()]), _i64([stamp_ns]), _i64([recv]), _f64([vx]), _f64([vy]), _f64([wz]))
         return self.process(EventBatch(JointBatch.empty(self.n), odom=ob))
 
@@ -1845,6 +1939,11 @@ class Pipeline:
         recv = int(stamp_ns if recv_ns is None else recv_ns)
         q = orientation if orientation is not None else (math.nan,) * 4
         a = linear_acceleration if linear_acceleration is not None else (math.nan,) * 3
+        stamp = int(stamp_ns)
+        if self.one_message_path and stamp != 0 and stamp > self._carry.imu_last and len(q) == 4 and len(a) == 3:
+            qa = _floats_or_none((*q, *a))
+            if qa is not None:
+                return self._imu_one(stamp, recv, qa)
         ib = ImuBatch(_i64([self._next_seq()]), _i64([stamp_ns]), _i64([recv]), *(_f64([v]) for v in q),
                       *(_f64([v]) for v in a))
         return self.process(EventBatch(JointBatch.empty(self.n), imu=ib))

@@ -1,4 +1,4 @@
-"""The node's one-message joint-state path (Pipeline._joint_one) gives what the chunk path gives.
+"""The node's one-message paths (Pipeline._joint_one, _odom_one, _imu_one) give what the chunk path gives.
 
 Two pipelines see the same stream one message at a time, one with ``one_message_path`` (the node's
 default), one without (every message a chunk of one through Pipeline.process, the replay code). The
@@ -71,13 +71,23 @@ def _stream(rng: np.random.Generator, joints: list[str], n: int, measurements: b
                 vx = float(rng.choice(GARBAGE))
             if rng.random() < 0.05:
                 vx = vy = wz = 0.0
-            ev.append(("odom", (t, vx, vy, wz, recv)))
+            if rng.random() < 0.03:
+                wz = 100.0  # absurd yaw rate
+            ev.append(("odom", (t if rng.random() > 0.03 else 0, vx, vy, wz, recv)))  # some unstamped
         elif u < 0.35:
             p = 0.2 * math.sin(i / 40)
             q = (0.0, math.sin(p / 2), 0.0, math.cos(p / 2)) if rng.random() < 0.7 else None
             a = (9.81 * math.sin(p), 0.3, 9.81 * math.cos(p)) if rng.random() < 0.8 else (math.nan,) * 3
             if rng.random() < 0.05:
                 q = (0.5, 0.5, 0.5, 0.9)  # not a unit quaternion
+            elif rng.random() < 0.03:
+                q = (0.0, math.sin(0.75), 0.0, math.cos(0.75))  # pitch 1.5 rad: absurd tilt
+            elif rng.random() < 0.03:
+                q, a = None, (0.0, 0.0, 30.0)  # accelerating: no tilt information
+            if rng.random() < 0.03:
+                t_imu = t - 10 * MS  # backwards
+                ev.append(("imu", (t_imu, q, a, recv)))
+                continue
             ev.append(("imu", (t, q, a, recv)))
         elif measurements and u < 0.38:
             w = [*wheels, "zz"][int(rng.integers(0, len(wheels) + 1))]
@@ -151,8 +161,10 @@ def _same(got: StepResult, ref: StepResult, where: str) -> None:
 def test_one_message_path_equals_chunk_path(case: str, seed: int, measurements: bool) -> None:
     params = CASES[case]
     used = _compare(params, _stream(np.random.default_rng(seed), list(params["wheels.joints"]), 700, measurements))
-    # the comparison covers both paths, warnings and estimator updates
+    # the comparison covers both paths of every stream, warnings and estimator updates
     assert used["joint"] * 0.3 < used["fast"] < used["joint"], used
+    for kind, fast_key in (("odom", "fast_odom"), ("imu", "fast_imu")):
+        assert used[kind] * 0.3 < used[fast_key] <= used[kind], used
     assert used["soil"] > 3 and used["warnings"] > 10, used
 
 
@@ -161,28 +173,27 @@ def _compare(params: dict, events: list[tuple[str, tuple]]) -> dict[str, int]:
     fast = Pipeline(PipelineConfig.from_parameters(params))
     slow = Pipeline(PipelineConfig.from_parameters(params))
     slow.one_message_path = False
-    used = {"fast": 0, "joint": 0, "states": 0, "soil": 0, "warnings": 0}
-    calls = 0
-    orig = fast._joint_one
+    used = {"fast": 0, "joint": 0, "states": 0, "soil": 0, "warnings": 0, "odom": 0, "fast_odom": 0, "imu": 0,
+            "fast_imu": 0}
+    def counting(method, key: str):
+        def call(*a, **k):
+            used[key] += 1
+            return method(*a, **k)
+        return call
 
-    def counting(*a, **k):
-        nonlocal calls
-        calls += 1
-        return orig(*a, **k)
-
-    fast._joint_one = counting  # type: ignore[method-assign]
+    for name, key in (("_joint_one", "fast"), ("_odom_one", "fast_odom"), ("_imu_one", "fast_imu")):
+        setattr(fast, name, counting(getattr(fast, name), key))
     for i, (kind, a) in enumerate(events):
         rf, rs = _feed(fast, kind, a), _feed(slow, kind, a)
         _same(rf, rs, f"event {i} ({kind})")
         used["states"] += len(rs.wheels)
         used["soil"] += len(rs.soil)
         used["warnings"] += len(rs.warnings)
-        if kind == "joint":
-            used["joint"] += 1
+        if kind in ("joint", "odom", "imu"):
+            used[kind] += 1
         if i % 97 == 0:
             now = a[-1]
             assert fast.diagnostics(now) == slow.diagnostics(now), f"diagnostics after event {i}"
-    used["fast"] = calls
     return used
 
 
@@ -213,7 +224,7 @@ def test_one_message_path_on_random_vehicles(n: int, two_sizes: bool, soil: str,
         "kinematics.speed_eps_mps": eps, "estimator.wheel_inertia_kg_m2": inertia, "estimator.enabled": estimator,
     }
     used = _compare(params, _stream(rng, list(params["wheels.joints"]), 160, bool(seed % 2), tuple(names)))
-    assert used["fast"] > 0, used
+    assert used["fast"] > 0 and used["fast_odom"] > 0 and used["fast_imu"] > 0, used
 
 
 def test_one_message_path_is_taken_for_ordinary_messages() -> None:
