@@ -140,16 +140,25 @@ def _shear_reversal(tf: np.ndarray, tr: np.ndarray, q: np.ndarray, max_iter: int
     return out
 
 
-def _piece(a: np.ndarray, b: np.ndarray, kind: str,
-           nodes: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes and weights on [a, b] (columns (N, 1)): "plain" Gauss, or the t^2 map clustered at
-    the "start" (a) or the "end" (b), where sigma ~ (distance)^n."""
+def _pieces(specs: list[tuple[np.ndarray, np.ndarray, str]], nodes: tuple[np.ndarray, ...],
+            m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights of consecutive rules ``specs`` (a, b, kind) on [a, b] (columns (N, 1)), side by
+    side in one (N, m * len(specs)) array each: "plain" Gauss, or the t^2 map clustered at the "start"
+    (a) or the "end" (b), where sigma ~ (distance)^n."""
     t, wt, s2, w2 = nodes
-    if kind == "plain":
-        return a + (b - a) * t[None, :], (b - a) * wt[None, :]
-    if kind == "start":
-        return a + (b - a) * s2[None, :], (b - a) * w2[None, :]
-    return b - (b - a) * s2[None, :], (b - a) * w2[None, :]
+    rows = specs[0][0].shape[0]
+    theta = np.empty((rows, m * len(specs)))
+    weight = np.empty((rows, m * len(specs)))
+    for k, (a, b, kind) in enumerate(specs):
+        th, w = theta[:, k * m:(k + 1) * m], weight[:, k * m:(k + 1) * m]
+        span = b - a
+        np.multiply(span, t[None, :] if kind == "plain" else s2[None, :], out=th)
+        if kind == "end":
+            np.subtract(b, th, out=th)  # b - (b - a) s2
+        else:
+            np.add(a, th, out=th)  # a + (b - a) t
+        np.multiply(span, wt[None, :] if kind == "plain" else w2[None, :], out=w)
+    return theta, weight
 
 
 def _sin_half(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -293,23 +302,22 @@ def _evaluate(tf: np.ndarray, slip: np.ndarray, par: dict[str, np.ndarray], opti
 
     def group(rows: np.ndarray | slice, where: str) -> dict[str, np.ndarray]:
         a_tr, a_tm, a_tf = tr[rows], tm[rows], tf2[rows]
-        pieces = []
+        pieces: list[tuple[np.ndarray, np.ndarray, str]] = []  # (a, b, kind) of each rule, rear first
         if where == "rear":
             t0 = th0[rows][:, None]
             # both pieces keep the rear rule's kind, so that theta_0 -> theta_r gives the unsplit rule
-            pieces += [_piece(a_tr, t0, rear_kind, nodes), _piece(t0, a_tm, rear_kind, nodes)]
+            pieces += [(a_tr, t0, rear_kind), (t0, a_tm, rear_kind)]
         elif not skip_rear:
-            pieces.append(_piece(a_tr, a_tm, rear_kind, nodes))
+            pieces.append((a_tr, a_tm, rear_kind))
         n_rear = m * len(pieces)
         if where == "front":
             t0 = th0[rows][:, None]
             # both pieces mapped at their front end, so that theta_0 -> theta_f gives the unsplit rule
-            pieces += [_piece(a_tm, t0, "end", nodes), _piece(t0, a_tf, "end", nodes)]
+            pieces += [(a_tm, t0, "end"), (t0, a_tf, "end")]
         else:
             # front [theta_m, theta_f]: t^2 map at theta_f (sigma ~ (theta_f - theta)^n there)
-            pieces.append(_piece(a_tm, a_tf, "end", nodes))
-        theta = np.concatenate([p[0] for p in pieces], axis=1)
-        weight = np.concatenate([p[1] for p in pieces], axis=1)
+            pieces.append((a_tm, a_tf, "end"))
+        theta, weight = _pieces(pieces, nodes, m)
         sub = par if isinstance(rows, slice) else {k: v[rows] for k, v in par.items()}
         mirror = where == "none" and rear_kind == "start"
         return _sums(theta, weight, n_rear, a_tf, a_tr, a_tm, q[rows], sub, options, want_all, mirror)
