@@ -353,7 +353,7 @@ def test_packed_layout_checked_at_start_and_typed_fallback(T, monkeypatch) -> No
     from node_harness import Harness, params_from_file
 
     from terramech_ros import node as node_mod
-    from terramech_ros.conversions import check_packed
+    from terramech_ros.conversions import check_packed, check_packed_soil
 
     params = params_from_file(Path(__file__).resolve().parents[1] / "config" / "granite.yaml")
     h = Harness(params)
@@ -363,6 +363,11 @@ def test_packed_layout_checked_at_start_and_typed_fallback(T, monkeypatch) -> No
         assert check_packed(node._packer, node._wrench_msgs, node._state_msgs, T.regime_unknown) == ""
         node._packer._wheels.reverse()
         assert "differ" in check_packed(node._packer, node._wrench_msgs, node._state_msgs, T.regime_unknown)
+        enc = node._soil_encoder
+        assert check_packed_soil(enc, T, node.base_frame) == ""
+        assert "differs" in check_packed_soil(enc, T, node.base_frame + "_other")  # another frame id
+        enc._mid = enc._mid[::-1]  # a wrong constant part
+        assert check_packed_soil(enc, T, node.base_frame) != ""
     finally:
         h.close()
     monkeypatch.setattr(node_mod, "check_packed", lambda *a: "layout differs (test)")
@@ -371,13 +376,36 @@ def test_packed_layout_checked_at_start_and_typed_fallback(T, monkeypatch) -> No
         node = h.node
         assert not node._packed
         names = tuple(node.config.wheel_names)
-        wb = random_batch(np.random.default_rng(4), names, 3, t0=2_000 * 1_000_000_000)
-        node._publish(StepResult(wb, [], []))
+        rng = np.random.default_rng(4)
+        wb = random_batch(rng, names, 3, t0=2_000 * 1_000_000_000)
+        soil = [random_soil(rng, k) for k in range(2)]
+        node._publish(StepResult(wb, soil, []))
         h.drain(3)
+        h.wait_for(lambda: len(h.out["soil"]) >= 2, 10.0)
         ref = reference_msgs(T, wb, node.frames, T.regime_unknown)
         for i, w in enumerate(names):
             assert h.out[f"wrench/{w}"] == [r[2 * i] for r in ref]
             assert h.out[f"state/{w}"] == [r[2 * i + 1] for r in ref]
+        assert h.out["soil"] == [soil_msg(T, r, node.base_frame) for r in soil]
+    finally:
+        h.close()
+
+
+def test_node_starts_without_the_msg_files(monkeypatch) -> None:
+    """No .msg files for rosbags (RosbagsTypes fails): the node still starts, with typed messages."""
+    from pathlib import Path
+
+    from node_harness import Harness, params_from_file
+
+    from terramech_ros import node as node_mod
+
+    def missing(*_a, **_k):
+        raise RuntimeError("terramech_msgs .msg files not found (test)")
+
+    monkeypatch.setattr(node_mod, "RosbagsTypes", missing)
+    h = Harness(params_from_file(Path(__file__).resolve().parents[1] / "config" / "granite.yaml"))
+    try:
+        assert not h.node._packed
     finally:
         h.close()
 

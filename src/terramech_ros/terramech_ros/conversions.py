@@ -563,6 +563,27 @@ def check_packed(packer: WheelCdrPacker, wrench_msgs: Sequence[Any], state_msgs:
     return ""
 
 
+def check_packed_soil(encoder: SoilEstimateEncoder, T: Any, frame: str) -> str:
+    """'' if ``encoder.encode_one`` deserialises (rclpy) to :func:`soil_msg` for probe records (``T``:
+    :class:`RclpyTypes`), else what differs."""
+    from rclpy.serialization import deserialize_message
+
+    for k, status in enumerate(("", "x", "converging: intervals still wide")):
+        rec = SoilEstimateRecord(stamp_ns=NS * (k + 1) + 7, cohesion_pa=100.0 + k, friction_angle_rad=0.5 + k,
+                                 cohesion_ci95_pa=3.0 + k, friction_angle_ci95_rad=0.01 * (k + 1),
+                                 covariance=(1.0 + k, 2.0, 3.0, 4.0 + k), sand_stiffness_pa_per_m=1e6 * (k + 1),
+                                 sand_stiffness_valid=bool(k % 2), sample_count=10 + k, excitation=0.1 * k,
+                                 sinkage_inferred=not k % 2, status=k, status_message=status)
+        ref = soil_msg(T, rec, frame)
+        try:
+            got = deserialize_message(encoder.encode_one(rec), type(ref))
+        except Exception as exc:  # noqa: BLE001 - any failure means the layout is not the one rclpy uses
+            return f"packed soil estimate does not deserialise: {exc}"
+        if got != ref:
+            return "packed soil estimate differs from the rclpy message (other terramech_msgs definitions?)"
+    return ""
+
+
 class SoilEstimateEncoder:
     """CDR bytes of :func:`soil_msg` for many records at once: the fixed part (every field up to
     status_message, frame id constant) by a :class:`FixedLayoutEncoder`, then the status string (the

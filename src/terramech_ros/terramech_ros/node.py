@@ -68,11 +68,13 @@ from .conversions import (
     SoilEstimateEncoder,
     WheelCdrPacker,
     check_packed,
+    check_packed_soil,
     diagnostics_msg,
     fill_wheel_msgs,
     imu_args,
     joint_state_args,
     odometry_args,
+    soil_msg,
     wheel_measurement_args,
     wrench_msg,
 )
@@ -169,15 +171,19 @@ class TerramechNode(Node):
         # outputs published as CDR bytes (rclpy's publish_raw: no message conversion), packed per sample
         # by precompiled structs: the messages fill_wheel_msgs / soil_msg would give (rclpy's serialisation,
         # with zero alignment padding, i.e. also the bytes replay writes; tests/test_node_cdr.py)
-        bag_types = RosbagsTypes()
-        self._packer = WheelCdrPacker(names, self.frames, self.T.regime_unknown, bag_types)
-        self._soil_encoder = SoilEstimateEncoder(self.base_frame, bag_types)
         self._wheel_pubs = [pub for pair in zip(self.pub_wrench, self.pub_state) for pub in pair]
         # the packed layout comes from the .msg definitions rosbags reads; checked once against the message
         # classes rclpy uses (a different build of terramech_msgs would differ): else typed messages
         self._wrench_msgs = [wrench_msg(self.T, 0, f, 0.0, 0.0, 0.0) for f in self.frames]
         self._state_msgs = [WheelTerrainState(wheel=w, header=Header(frame_id=f)) for w, f in zip(names, self.frames)]
-        problem = check_packed(self._packer, self._wrench_msgs, self._state_msgs, self.T.regime_unknown)
+        try:
+            bag_types = RosbagsTypes()
+            self._packer = WheelCdrPacker(names, self.frames, self.T.regime_unknown, bag_types)
+            self._soil_encoder = SoilEstimateEncoder(self.base_frame, bag_types)
+            problem = check_packed(self._packer, self._wrench_msgs, self._state_msgs, self.T.regime_unknown) \
+                or check_packed_soil(self._soil_encoder, self.T, self.base_frame)
+        except Exception as exc:  # noqa: BLE001 - e.g. the .msg files not found: typed messages still work
+            problem = f"no packed message layout ({type(exc).__name__}: {exc})"
         self._packed = not problem
         if problem:
             self.get_logger().error(f"publishing typed messages (slower): {problem}")
@@ -282,7 +288,8 @@ class TerramechNode(Node):
                     self.pub_state[i].publish(sm)
                 self.published += 1
         for rec in res.soil:
-            self.pub_soil.publish(self._soil_encoder.encode_one(rec))
+            self.pub_soil.publish(self._soil_encoder.encode_one(rec) if self._packed
+                                  else soil_msg(self.T, rec, self.base_frame))
         for w in res.warnings:
             self._log_warning(w)
 
