@@ -14,7 +14,8 @@
 3. Memory over a 1-hour replay: a synthetic 1-hour bag in a temporary directory, replayed with all
    outputs; memory (PSS of this process plus replay's reader and writer children, so shared pages count
    once) sampled after every chunk. Flat = the last values are within a few MB of those after the first
-   minutes.
+   minutes. The synthetic bags are written by a separate process (the simulation's heap would
+   otherwise be inherited by replay's forked children).
 
     source scripts/env.sh && python3 benchmarks/bench_node.py            # all
     python3 benchmarks/bench_node.py --only replay --replay-seconds 600  # parts: node, replay, memory
@@ -192,15 +193,35 @@ def bench_node(n_wheels: int, seconds: float, reference: bool = False) -> dict[s
 
 
 # ---------------------------------------------------------------------------------------- replay
+def _write_bag(bag: Path, seconds: float) -> None:
+    sys.path.insert(0, str(ROOT / "tests"))
+    from rover_bag_factory import write_rover_bag
+
+    write_rover_bag(bag, duration_s=seconds, joint_rate=100.0, odom_rate=100.0, imu_rate=100.0)
+
+
+def write_bag_elsewhere(bag: Path, seconds: float) -> float:
+    """Write the synthetic bag in a separate (spawned) process and return its wall time: the simulation's
+    memory then stays out of the benchmarked process (and out of replay's forked children, which would
+    otherwise inherit and copy its heap)."""
+    import multiprocessing
+
+    t = time.perf_counter()
+    proc = multiprocessing.get_context("spawn").Process(target=_write_bag, args=(bag, seconds))
+    proc.start()
+    proc.join()
+    if proc.exitcode != 0:
+        raise RuntimeError(f"writing the benchmark bag failed (exit code {proc.exitcode})")
+    return time.perf_counter() - t
+
+
 def bench_replay(seconds: float, tmp: Path) -> list[dict[str, float]]:
-    from rover_bag_factory import write_params, write_rover_bag
+    from rover_bag_factory import write_params
 
     from terramech_ros.replay import replay
 
     bag = tmp / "bag"
-    t = time.perf_counter()
-    write_rover_bag(bag, duration_s=seconds, joint_rate=100.0, odom_rate=100.0, imu_rate=100.0)
-    gen = time.perf_counter() - t
+    gen = write_bag_elsewhere(bag, seconds)
     params = write_params(tmp / "p.yaml")
     params_noest = write_params(tmp / "p_noest.yaml", **{"estimator.enabled": False})
     rows = []
@@ -243,14 +264,12 @@ def _time_reading(bag: Path, params: Path) -> float:
 
 # ---------------------------------------------------------------------------------------- memory
 def bench_memory(seconds: float, tmp: Path) -> dict[str, object]:
-    from rover_bag_factory import write_params, write_rover_bag
+    from rover_bag_factory import write_params
 
     from terramech_ros.replay import replay
 
     bag = tmp / "hour"
-    t = time.perf_counter()
-    write_rover_bag(bag, duration_s=seconds, joint_rate=100.0, odom_rate=100.0, imu_rate=100.0)
-    gen = time.perf_counter() - t
+    gen = write_bag_elsewhere(bag, seconds)
     size = sum(f.stat().st_size for f in bag.iterdir()) / 1e6
     params = write_params(tmp / "p.yaml")
     samples: list[tuple[float, float]] = []
