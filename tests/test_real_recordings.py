@@ -58,7 +58,7 @@ def test_wvu_outputs_finite_and_observable(wvu) -> None:
     s = wvu.summary
     assert s["slip_observable"] and not s["bag_truncated"]
     for w in WHEELS:
-        rows = list(csv.DictReader((wvu.out_dir / f"wheel_{w}.csv").open()))
+        rows = list(csv.DictReader((wvu.out_dir / f"wheel_{w}.csv").read_text().splitlines()))
         vals = np.array([[float(r[k]) for k in ("slip", "sinkage_m", "load_N", "drawbar_pull_N",
                                                  "torque_predicted_Nm")] for r in rows])
         assert np.all(np.isfinite(vals))

@@ -61,7 +61,7 @@ def test_replay_outputs(replayed, sample) -> None:
         assert s["wheels"][w]["slip_valid_fraction"] > 0.9
         assert 0.0 < s["wheels"][w]["mean_slip"] < 0.3
         assert s["wheels"][w]["torque_residual_rms_nm"] < 0.2  # effort = model torque + 2 % noise
-        rows = list(csv.DictReader((out / f"wheel_{w}.csv").open()))
+        rows = list(csv.DictReader((out / f"wheel_{w}.csv").read_text().splitlines()))
         assert len(rows) == 1200 and float(rows[-1]["load_N"]) > 0
     for png in ("slip.png", "sinkage.png", "forces.png", "soil_estimate.png"):
         assert (out / png).stat().st_size > 10_000
@@ -87,7 +87,7 @@ def test_output_bag_ordered_and_csv_matches_bag(replayed) -> None:
     bag = read_bag(replayed.out_dir / "output_bag")
     times = [t for t, _m in bag["/terramech/fl/state"]]
     assert times == sorted(times)
-    rows = list(csv.DictReader((replayed.out_dir / "wheel_fl.csv").open()))
+    rows = list(csv.DictReader((replayed.out_dir / "wheel_fl.csv").read_text().splitlines()))
     for k in (0, 500, 1199):
         m = bag["/terramech/fl/state"][k][1]
         assert float(rows[k]["slip"]) == pytest.approx(m.slip, rel=1e-8, abs=1e-12)

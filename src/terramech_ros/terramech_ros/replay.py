@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import sys
 import time
@@ -904,17 +905,42 @@ def replay(bag: str | Path, config: str | Path, out_dir: str | Path, *, storage:
     return ReplayResult(summary, out)
 
 
-def _malloc_trim() -> Callable[[], None]:
-    """glibc's malloc_trim(0): hands freed heap back to the OS after each chunk (the large temporary
-    arrays of a chunk otherwise fragment the heap and the RSS creeps up over hours). No-op elsewhere."""
+#: heap growth [bytes] above the level after the last trim at which the next chunk trims the heap
+_TRIM_GROWTH = 16 << 20
+
+
+def _malloc_trim(growth: int = _TRIM_GROWTH) -> Callable[[], None]:
+    """glibc's malloc_trim(0) after a chunk once the resident set has grown by ``growth`` since the last
+    trim: hands freed heap back to the OS (the large temporary arrays of a chunk otherwise fragment the
+    heap and the RSS creeps up over hours). A trim walks the whole heap (5-7 ms here), so it runs only
+    when the heap has grown, not after every chunk. No-op without glibc."""
     try:
         import ctypes
 
         libc = ctypes.CDLL("libc.so.6")
         fn = libc.malloc_trim
-    except (OSError, AttributeError):
+        page = os.sysconf("SC_PAGE_SIZE")
+    except (OSError, AttributeError, ValueError):
         return lambda: None
-    return lambda: fn(0) and None
+
+    def rss() -> int:
+        try:
+            with open("/proc/self/statm", "rb") as f:  # the process calling (replay's or its writer's)
+                return int(f.read().split()[1]) * page
+        except (OSError, ValueError, IndexError):
+            return 1 << 62  # unknown: trim every time
+
+    level = [rss()]
+
+    def trim() -> None:
+        now = rss()
+        if now > level[0] + growth:
+            fn(0)
+            level[0] = rss()
+        elif now < level[0]:
+            level[0] = now
+
+    return trim
 
 
 def _json_default(x: Any) -> Any:
