@@ -1010,6 +1010,7 @@ class JointLayout:
             else:
                 pos[nm] = i
         self.index = np.array([pos.get(j, -1) for j in joints], dtype=np.int64)
+        self.index_list: list[int] = self.index.tolist()  # (the one-message path indexes Python lists)
         self.issues = 0
         details: list[str] = []
         unknown = [nm for nm in pos if nm not in set(joints)]
@@ -1613,7 +1614,7 @@ class Pipeline:
             meas_z, meas_w = mz[0].tolist(), mw[0].tolist()
         z_meas = [False] * n
         w_meas = [False] * n
-        idx = self._vidx_list(lay)
+        idx = lay.index_list
         vs, es, radius, xs, ys = self._wheel_lists
         max_w, max_e = c.max_wheel_speed_radps, c.max_effort_nm
         # odometry: the carried latest accepted message (this call brings none); age against the stamp
@@ -1826,18 +1827,9 @@ class Pipeline:
                 pitch = math.asin(min(max(2.0 * (qw * qy - qz * qx), -1.0), 1.0))
                 valid = True
             elif _isfinite(ax) and _isfinite(ay) and _isfinite(az):
-                # accelerometer tilt (low-pass filtered specific force), as in _imu_segment
-                g = c.gravity
-                fn = math.sqrt(ax * ax + ay * ay + az * az)
-                if 0.5 * g <= fn <= 1.5 * g:
-                    if carry.accel is None or (stamp - carry.accel[0]) * 1e-9 > c.max_imu_age_s:
-                        fx, fy, fz = ax, ay, az
-                    else:
-                        a = 1.0 - math.exp(-max(stamp - carry.accel[0], 0) * 1e-9 / c.tilt_time_constant_s)
-                        _, px, py, pz = carry.accel
-                        fx, fy, fz = px + a * (ax - px), py + a * (ay - py), pz + a * (az - pz)
-                    carry.accel = (stamp, fx, fy, fz)
-                    roll, pitch = tilt_from_specific_force(fx, fy, fz)
+                tilt = self._accel_tilt(stamp, ax, ay, az)
+                if tilt is not None:
+                    roll, pitch = tilt
                     valid = True
             else:
                 nonfin = True
@@ -1852,13 +1844,6 @@ class Pipeline:
         self._logs["imu"].add(recv_a, _TRUE1 if valid else _FALSE1)
         self.trim()
         return StepResult(self._no_wheels, [], warnings)
-
-    def _vidx_list(self, lay: JointLayout) -> list[int]:
-        """The layout's joint index per wheel as a list (cached on the layout)."""
-        idx = getattr(lay, "_idx_list", None)
-        if idx is None:
-            idx = lay._idx_list = lay.index.tolist()  # type: ignore[attr-defined]
-        return idx
 
     def _estimate_one(self, stamp: int, seq: int, recv: int, omega: list[float], w_ok: list[bool],
                       t_ok: list[bool], svalid: list[bool], mvalid: list[bool], load: list[float],
@@ -1914,6 +1899,11 @@ class Pipeline:
         rec = self._estimator.update(stamp, seq, recv, np.array([load[i] for i in sel]),
                                      np.array([torque[i] for i in sel]), z, np.array([slip[i] for i in sel]))
         self._est_last = stamp
+        self._log_soil(rec, soil)
+
+    def _log_soil(self, rec: SoilEstimateRecord | None, soil: list[SoilEstimateRecord]) -> None:
+        """An estimator update's record (None: the update failed) to the call's outputs and the diagnostics
+        log."""
         if rec is not None:
             soil.append(rec)
             if self._soil_log and rec.recv_ns < self._soil_log[-1].recv_ns:
@@ -2314,11 +2304,7 @@ class Pipeline:
             z = np.where(measured[r, u], meas_z[r, u], np.nan) if cand_meas[i] else None
             rec = self._estimator.update(t, int(seq[r]), int(recv[r]), load[r, u], torque[r, u], z, slip[r, u])
             last = t
-            if rec is not None:
-                soil.append(rec)
-                if self._soil_log and rec.recv_ns < self._soil_log[-1].recv_ns:
-                    self._soil_sorted = False
-                self._soil_log.append(rec)
+            self._log_soil(rec, soil)
             i += 1
         self._est_last = last
 
@@ -2426,25 +2412,13 @@ class Pipeline:
             # accelerometer tilt (low-pass filtered specific force) where there is no orientation
             acc_rows = np.flatnonzero(tok & ~q_ok)
             acc_ok = np.isfinite(ib.ax) & np.isfinite(ib.ay) & np.isfinite(ib.az)
-            g = c.gravity
-            tau = c.tilt_time_constant_s
             for i in acc_rows.tolist():
                 if not acc_ok[i]:
                     continue
-                ax, ay, az = float(ib.ax[i]), float(ib.ay[i]), float(ib.az[i])
-                fn = math.sqrt(ax * ax + ay * ay + az * az)
-                if not (0.5 * g <= fn <= 1.5 * g):  # dynamic: no tilt information in this sample
-                    continue
-                t = int(st[i])
-                if carry.accel is None or (t - carry.accel[0]) * 1e-9 > c.max_imu_age_s:
-                    fx, fy, fz = ax, ay, az
-                else:
-                    a = 1.0 - math.exp(-max(t - carry.accel[0], 0) * 1e-9 / tau)
-                    _, px, py, pz = carry.accel
-                    fx, fy, fz = px + a * (ax - px), py + a * (ay - py), pz + a * (az - pz)
-                carry.accel = (t, fx, fy, fz)
-                roll[i], pitch[i] = tilt_from_specific_force(fx, fy, fz)
-                valid[i] = True
+                tilt = self._accel_tilt(int(st[i]), float(ib.ax[i]), float(ib.ay[i]), float(ib.az[i]))
+                if tilt is not None:
+                    roll[i], pitch[i] = tilt
+                    valid[i] = True
             nonfin = tok & ~q_ok & ~acc_ok
             absurd = valid & ((np.abs(roll) > c.max_tilt_rad) | (np.abs(pitch) > c.max_tilt_rad))
             valid &= ~absurd
@@ -2467,6 +2441,25 @@ class Pipeline:
         if t_seq.size:
             carry.tilt = (int(t_stamp[-1]), float(t_roll[-1]), float(t_pitch[-1]))
         return t_seq, t_stamp, t_roll, t_pitch
+
+    def _accel_tilt(self, t: int, ax: float, ay: float, az: float) -> tuple[float, float] | None:
+        """Roll and pitch from one finite accelerometer sample at stamp ``t`` (low-pass filtered specific
+        force, carried in ``_carry.accel``; restarted when older than alignment.max_imu_age_s), or None when
+        the sample is dynamic (|f| outside 0.5-1.5 g: no tilt information, the filter is not fed)."""
+        c = self.config
+        carry = self._carry
+        g = c.gravity
+        fn = math.sqrt(ax * ax + ay * ay + az * az)
+        if not (0.5 * g <= fn <= 1.5 * g):
+            return None
+        if carry.accel is None or (t - carry.accel[0]) * 1e-9 > c.max_imu_age_s:
+            fx, fy, fz = ax, ay, az
+        else:
+            a = 1.0 - math.exp(-max(t - carry.accel[0], 0) * 1e-9 / c.tilt_time_constant_s)
+            _, px, py, pz = carry.accel
+            fx, fy, fz = px + a * (ax - px), py + a * (ay - py), pz + a * (az - pz)
+        carry.accel = (t, fx, fy, fz)
+        return tilt_from_specific_force(fx, fy, fz)
 
     def _check_measurements(self, mb: MeasurementBatch, warnings: list[WarningRecord]) -> MeasurementBatch:
         """Check per-wheel measurements (both paths): unknown wheel, sinkage or load non-finite, negative or
