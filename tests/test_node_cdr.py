@@ -290,7 +290,7 @@ def test_soil_bytes_equal_rclpy_serialisation(T, bag_types, frame: str) -> None:
     recs = [random_soil(rng, k) for k in range(80)]
     for rec in recs:
         assert_same_cdr(enc.encode_one(rec), soil_msg(T, rec, frame))
-    assert [enc.encode_one(r) for r in recs] == enc.encode(recs)  # the replay path: the same bytes
+        assert enc.encode_one(rec) == bag_types.serialize(soil_msg(bag_types, rec, frame))  # rosbags' bytes
 
 
 def test_soil_bytes_deserialise_to_the_record(bag_types) -> None:

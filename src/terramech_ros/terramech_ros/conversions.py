@@ -585,9 +585,10 @@ def check_packed_soil(encoder: SoilEstimateEncoder, T: Any, frame: str) -> str:
 
 
 class SoilEstimateEncoder:
-    """CDR bytes of :func:`soil_msg` for many records at once: the fixed part (every field up to
-    status_message, frame id constant) by a :class:`FixedLayoutEncoder`, then the status string (the
-    message's last field: uint32 length with the NUL, UTF-8 bytes, NUL), as rosbags serialises it."""
+    """CDR bytes of :func:`soil_msg`: the fixed part (every field up to status_message, frame id
+    constant; layout probed by a :class:`FixedLayoutEncoder`) packed by one struct, then the status
+    string (the message's last field: uint32 length with the NUL, UTF-8 bytes, NUL), as rosbags
+    serialises it."""
 
     FIELDS = {"cohesion_pa": "f8", "friction_angle_rad": "f8", "cohesion_ci95_pa": "f8",
               "friction_angle_ci95_rad": "f8", "cov0": "f8r", "cov1": "f8r", "cov2": "f8r", "cov3": "f8r",
@@ -604,13 +605,12 @@ class SoilEstimateEncoder:
         self.fixed = FixedLayoutEncoder(T.store, build, self.FIELDS)
         if self.fixed.base[-5:].tolist() != [1, 0, 0, 0, 0]:
             raise ValueError(f"{SOIL_ESTIMATE_TYPE}: status_message is not the last field")
-        # one record (the node): the fixed part by one struct, then the status string
         self._one, self._head, self._mid, order = cdr_struct(self.fixed, end=self.fixed.size - 5)
         if order != tuple(self.FIELDS):
             raise ValueError(f"{SOIL_ESTIMATE_TYPE}: unexpected field order {order}")
 
     def encode_one(self, rec: SoilEstimateRecord) -> bytes:
-        """CDR bytes of one record's SoilEstimate (= ``encode([rec])[0]``, without numpy)."""
+        """CDR bytes of one record's SoilEstimate: the fixed part by one struct, then the status string."""
         sec, nsec = split_ns(rec.stamp_ns)
         c0, c1, c2, c3 = rec.covariance  # as is (T.covariance: float per element)
         return self._one.pack(
@@ -622,19 +622,7 @@ class SoilEstimateEncoder:
 
     def encode(self, recs: Sequence[SoilEstimateRecord]) -> list[bytes]:
         """CDR bytes of each record's SoilEstimate (soil_msg's clamping and sanitising)."""
-        if not recs:
-            return []
-        cols: dict[str, Any] = {k: [getattr(r, k) for r in recs] for k in self.FIELDS if not k.startswith("cov")}
-        cov = np.array([r.covariance for r in recs], dtype=float).reshape(len(recs), 4)
-        for k in range(4):
-            cols[f"cov{k}"] = cov[:, k]
-        cols["sample_count"] = [max(0, min(int(v), 2**32 - 1)) for v in cols["sample_count"]]
-        cols["status"] = [max(0, min(int(v), 255)) for v in cols["status"]]
-        for k in ("sand_stiffness_valid", "sinkage_inferred"):
-            cols[k] = [bool(v) for v in cols[k]]
-        fixed = self.fixed.encode(np.array([r.stamp_ns for r in recs], dtype=np.int64), **cols)
-        head = fixed[:, :-5]
-        return [head[i].tobytes() + _cdr_string(str(r.status_message)) for i, r in enumerate(recs)]
+        return [self.encode_one(r) for r in recs]
 
 
 _CDR_PAD = (b"", b"\0\0\0", b"\0\0", b"\0")  # by the length so far mod 4
