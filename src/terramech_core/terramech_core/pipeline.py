@@ -1337,6 +1337,30 @@ def _cumulative(recv: np.ndarray, flags: np.ndarray) -> np.ndarray | None:
     return cum
 
 
+class _Blocks:
+    """One-row log entries gathered into ascending blocks of up to _CUM_MIN rows, each block handed to
+    ``emit`` (a block also ends where the receive time goes back): a log fed one message at a time (the
+    node) then holds a few sorted parts, which its queries bisect, instead of one part per message."""
+
+    def __init__(self, emit: Callable[[list[Any]], None]) -> None:
+        self.rows: list[Any] = []
+        self.emit = emit
+        self.last = _NO_STAMP
+
+    def add(self, t: int, row: Any) -> None:
+        if self.rows and t < self.last:
+            self.flush()
+        self.rows.append(row)
+        self.last = t
+        if len(self.rows) >= _CUM_MIN:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.rows:
+            rows, self.rows = self.rows, []
+            self.emit(rows)
+
+
 class _StreamLog:
     """Receive times and acceptance of one input stream; queries are exact for any time not older
     than the trimmed part (the node trims every call, replay after its diagnostics), in any order of the
@@ -1350,29 +1374,20 @@ class _StreamLog:
         self.base_total = 0       # counts of trimmed parts
         self.base_accepted = 0
         self.base_last = _NO_STAMP
-        # single messages (the node) are gathered into ascending blocks of up to _CUM_MIN: a query then
-        # bisects a few blocks instead of visiting every message (the same counts: a block is sorted)
-        self._pend_t: list[int] = []
-        self._pend_ok: list[bool] = []
+        self._singles = _Blocks(self._add_block)  # single messages (the node), as sorted blocks
 
     def add(self, recv: np.ndarray, accepted: np.ndarray) -> None:
         if recv.size == 1:
             t = int(recv[0])
-            if self._pend_t and t < self._pend_t[-1]:
-                self._flush()
-            self._pend_t.append(t)
-            self._pend_ok.append(bool(accepted[0]))
-            if len(self._pend_t) >= _CUM_MIN:
-                self._flush()
+            self._singles.add(t, (t, bool(accepted[0])))
         elif recv.size:
-            self._flush()
+            self._singles.flush()
             self.parts.append((recv, accepted, _cumulative(recv, accepted)))
 
-    def _flush(self) -> None:
-        if self._pend_t:
-            recv, ok = np.array(self._pend_t, dtype=np.int64), np.array(self._pend_ok, dtype=bool)
-            self._pend_t, self._pend_ok = [], []
-            self.parts.append((recv, ok, _cumulative(recv, ok)))
+    def _add_block(self, rows: list[tuple[int, bool]]) -> None:
+        recv = np.array([t for t, _ok in rows], dtype=np.int64)
+        ok = np.array([a for _t, a in rows], dtype=bool)
+        self.parts.append((recv, ok, _cumulative(recv, ok)))
 
     def trim(self, before_ns: int) -> None:
         while len(self.parts) > 1 and int(self.parts[0][0][-1]) < before_ns:
@@ -1383,7 +1398,7 @@ class _StreamLog:
 
     def window(self, t0: int, t1: int) -> tuple[int, int]:
         """(messages, accepted) received in (t0, t1]."""
-        self._flush()
+        self._singles.flush()
         n = acc = 0
         for recv, ok, cum in self.parts:
             if recv.size == 1:
@@ -1407,7 +1422,7 @@ class _StreamLog:
         return self.base_total + n, self.base_accepted + acc
 
     def last_recv_before(self, t: int) -> int:
-        self._flush()
+        self._singles.flush()
         best = self.base_last if self.base_last <= t else _NO_STAMP
         for recv, _ok, cum in self.parts:
             if recv[0] > t and (cum is not None or recv.size == 1):  # sorted: all later
@@ -1520,7 +1535,7 @@ class Pipeline:
         # (recv_ns (M,), slip_valid (M,N), model_valid (M,N), flags (M,N), and the cumulative counts of
         # slip_valid and model_valid (see _cumulative))
         self._wheel_counts: deque[tuple[np.ndarray, ...]] = deque()
-        self._wheel_pending: list[tuple[np.ndarray, ...]] = []  # one-row parts, gathered as in _StreamLog
+        self._wheel_singles = _Blocks(self._add_wheel_block)  # one-row parts (the node), as sorted blocks
         self._soil_log: deque[SoilEstimateRecord] = deque()
         self._soil_sorted = True  # receive times of _soil_log never decreased: diagnostics() may bisect
         self._soil_before: SoilEstimateRecord | None = None  # latest record trimmed from the log
@@ -2547,29 +2562,21 @@ class Pipeline:
                           flags: np.ndarray) -> None:
         """Log the rows' slip / model validity and flags (M, N) for :meth:`_wheel_window`; one-row parts are
         gathered into ascending blocks of up to _CUM_MIN rows (the node: one part per message)."""
-        pend = self._wheel_pending
         if recv.size == 1:
-            if pend and int(recv[0]) < int(pend[-1][0][0]):
-                self._flush_wheel_counts()
-            pend.append((recv, slip_valid, model_valid, flags))
-            if len(pend) >= _CUM_MIN:
-                self._flush_wheel_counts()
+            self._wheel_singles.add(int(recv[0]), (recv, slip_valid, model_valid, flags))
         elif recv.size:
-            self._flush_wheel_counts()
+            self._wheel_singles.flush()
             self._wheel_counts.append((recv, slip_valid, model_valid, flags, _cumulative(recv, slip_valid),
                                        _cumulative(recv, model_valid)))
 
-    def _flush_wheel_counts(self) -> None:
-        pend = self._wheel_pending
-        if pend:
-            recv, sv, mv, fl = (np.concatenate(a) for a in zip(*pend))
-            pend.clear()
-            self._wheel_counts.append((recv, sv, mv, fl, _cumulative(recv, sv), _cumulative(recv, mv)))
+    def _add_wheel_block(self, rows: list[tuple[np.ndarray, ...]]) -> None:
+        recv, sv, mv, fl = (np.concatenate(a) for a in zip(*rows))
+        self._wheel_counts.append((recv, sv, mv, fl, _cumulative(recv, sv), _cumulative(recv, mv)))
 
     def _wheel_window(self, t0: int, t1: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """Joint-state samples received in (t0, t1], and per wheel (N,): slip-valid and model-valid counts and
         the OR of the flags. Sorted parts are sliced by bisection, single samples gathered, others masked."""
-        self._flush_wheel_counts()
+        self._wheel_singles.flush()
         n = self.n
         cnt = 0
         sv = np.zeros(n, dtype=np.int64)
