@@ -313,6 +313,20 @@ def test_soil_bytes_deserialise_to_the_record(bag_types) -> None:
 
 
 # ------------------------------------------------------------------------------------------------ node
+def publish_random(h, T, seed: int, rows: int, n_soil: int) -> tuple:
+    """The harness node's _publish of a random StepResult (``rows`` samples, ``n_soil`` soil records);
+    waits for the subscribers; returns (wheel names, batch, soil records, reference messages per row)."""
+    node = h.node
+    names = tuple(node.config.wheel_names)
+    rng = np.random.default_rng(seed)
+    wb = random_batch(rng, names, rows, t0=1_000 * seed * 1_000_000_000)
+    soil = [random_soil(rng, k) for k in range(n_soil)]
+    node._publish(StepResult(wb, soil, []))
+    h.drain(rows)
+    h.wait_for(lambda: len(h.out["soil"]) >= n_soil, 10.0)
+    return names, wb, soil, reference_msgs(T, wb, node.frames, T.regime_unknown)
+
+
 def test_node_publishes_the_packed_bytes_as_typed_messages(T) -> None:
     """The node's _publish on a random StepResult: the subscribers get typed messages whose rclpy
     serialisation is the reference bytes (fill_wheel_msgs / soil_msg)."""
@@ -323,14 +337,7 @@ def test_node_publishes_the_packed_bytes_as_typed_messages(T) -> None:
     h = Harness(params_from_file(Path(__file__).resolve().parents[1] / "config" / "granite.yaml"))
     try:
         node = h.node
-        names = tuple(node.config.wheel_names)
-        rng = np.random.default_rng(3)
-        wb = random_batch(rng, names, 5, t0=1_000 * 1_000_000_000)
-        soil = [random_soil(rng, k) for k in range(3)]
-        node._publish(StepResult(wb, soil, []))
-        h.drain(5)
-        h.wait_for(lambda: len(h.out["soil"]) >= 3, 10.0)
-        ref = reference_msgs(T, wb, node.frames, T.regime_unknown)
+        names, wb, soil, ref = publish_random(h, T, 3, 5, 3)
         packed = node._packer.pack(wb)
         for i, w in enumerate(names):
             for k in (0, 1):  # wrench, state: received == reference, field by field
@@ -375,14 +382,7 @@ def test_packed_layout_checked_at_start_and_typed_fallback(T, monkeypatch) -> No
     try:
         node = h.node
         assert not node._packed
-        names = tuple(node.config.wheel_names)
-        rng = np.random.default_rng(4)
-        wb = random_batch(rng, names, 3, t0=2_000 * 1_000_000_000)
-        soil = [random_soil(rng, k) for k in range(2)]
-        node._publish(StepResult(wb, soil, []))
-        h.drain(3)
-        h.wait_for(lambda: len(h.out["soil"]) >= 2, 10.0)
-        ref = reference_msgs(T, wb, node.frames, T.regime_unknown)
+        names, _wb, soil, ref = publish_random(h, T, 4, 3, 2)
         for i, w in enumerate(names):
             assert h.out[f"wrench/{w}"] == [r[2 * i] for r in ref]
             assert h.out[f"state/{w}"] == [r[2 * i + 1] for r in ref]

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from test_pipeline import GRANITE
 
 from terramech_core.estimators.online import OnlineSoilEstimator
 from terramech_core.estimators.rls import RecursiveLeastSquares, excitation_measure
@@ -20,12 +21,6 @@ from terramech_core.pipeline import (
     PipelineConfig,
     _StreamLog,
 )
-
-GRANITE = {
-    "wheels.names": ["fl", "fr", "rl", "rr"], "wheels.x": [0.2125, 0.2125, -0.2125, -0.2125],
-    "wheels.y": [0.295, -0.295, 0.295, -0.295], "wheels.radius": [0.0965], "wheels.width": [0.128],
-    "vehicle.mass_kg": 43.1, "vehicle.com_z": 0.06, "model.soil_preset": "dry_sand",
-}
 
 
 def _parts(rng: np.random.Generator) -> list[np.ndarray]:

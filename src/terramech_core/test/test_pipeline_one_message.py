@@ -17,19 +17,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_pipeline import GRANITE, MS, S
+from test_pipeline import JOINTS as JOINTS4
 
 from terramech_core.pipeline import Pipeline, PipelineConfig, StepResult
 from terramech_core.presets import SOILS, soil_preset
 
-MS = 1_000_000
-S = 1_000_000_000
-JOINTS4 = ["fl_j", "fr_j", "rl_j", "rr_j"]
-GRANITE = {
-    "wheels.names": ["fl", "fr", "rl", "rr"], "wheels.joints": JOINTS4,
-    "wheels.x": [0.2125, 0.2125, -0.2125, -0.2125], "wheels.y": [0.295, -0.295, 0.295, -0.295],
-    "wheels.radius": [0.0965], "wheels.width": [0.128], "vehicle.mass_kg": 43.1,
-    "vehicle.com_x": -0.012, "vehicle.com_z": 0.06, "model.soil_preset": "dry_sand",
-}
 JOINTS6 = [f"{w}_j" for w in ("fl", "fr", "ml", "mr", "rl", "rr")]
 SIX_TWO_GEOMETRIES = {
     "wheels.names": ["fl", "fr", "ml", "mr", "rl", "rr"], "wheels.joints": JOINTS6,
