@@ -31,6 +31,19 @@ RELIABLE = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1000, reliabilit
                       durability=QoSDurabilityPolicy.VOLATILE)
 
 
+def read_until(proc: Any, marker: str, timeout: float = 30.0) -> str:
+    """A started process's output lines (text stdout) up to the first one holding ``marker``, or until it
+    exits or ``timeout`` [s] passes."""
+    out = ""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        out += line
+        if marker in line or proc.poll() is not None:
+            break
+    return out
+
+
 def params_from_file(path: Path) -> dict[str, Any]:
     """The node's flat parameters of a params file, as the pipeline reads them."""
     return read_params_file(path)[0]
@@ -152,6 +165,32 @@ class Harness:
         self.pub[role].publish(msg)
         if not self.wait_for(lambda: self.node.received[role] > n, timeout):
             raise TimeoutError(f"node did not receive the {role} message")
+
+    def feed_bag(self, bag: Path, topics: dict[str, str]) -> int:
+        """Feed every input message of ``bag`` (roles -> topics, as terramech replay reads them), in bag
+        order, one at a time; returns the number of joint states fed."""
+        from terramech_ros.bag_reader import (
+            BagReader,
+            ImuSample,
+            JointStateSample,
+            OdometrySample,
+            WheelMeasurementSample,
+        )
+
+        n_joint = 0
+        with BagReader(bag, topics) as rd:
+            for smp in rd.samples():
+                if isinstance(smp, JointStateSample):
+                    self.feed("joint_states", joint_msg(smp.stamp_ns, smp.names, smp.velocity, smp.effort))
+                    n_joint += 1
+                elif isinstance(smp, OdometrySample):
+                    self.feed("odom", odom_msg(smp.stamp_ns, smp.vx, smp.vy, smp.wz))
+                elif isinstance(smp, ImuSample):
+                    self.feed("imu", imu_msg(smp.stamp_ns, smp.orientation, smp.linear_acceleration))
+                elif isinstance(smp, WheelMeasurementSample):
+                    self.feed("wheel_measurements", measurement_msg(smp.stamp_ns, smp.wheel, smp.sinkage_m,
+                                                                    smp.load_n))
+        return n_joint
 
     def clock(self, t_ns: int) -> None:
         m = Clock()

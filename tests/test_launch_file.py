@@ -148,19 +148,15 @@ def _topics(ns: str, timeout: float = 20.0) -> set[str]:
 def test_launch_command_starts_the_node(monkeypatch, tmp_path) -> None:
     """The command of ``ros2 launch terramech_ros terramech.launch.py namespace:=rover1 use_sim_time:=true
     params_file:=config/cmu_testbed.yaml`` starts the node with those settings."""
+    from node_harness import read_until
+
     desc = _load_launch_file(monkeypatch)
     params = ROOT / "config" / "cmu_testbed.yaml"
     cmd = _command(desc, {"namespace": "rover1", "use_sim_time": "True", "params_file": str(params)})
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
-    out = ""
     try:
-        end = time.monotonic() + 30
-        while time.monotonic() < end:
-            line = p.stdout.readline()
-            out += line
-            if "terramech node: wheels" in line or p.poll() is not None:
-                break
+        out = read_until(p, "terramech node: wheels")
         assert "terramech node: wheels ['wheel']" in out and "use_sim_time=True" in out, out
         assert "[rover1.terramech_node]" in out, out
         topics = _topics("/rover1")

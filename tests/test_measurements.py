@@ -335,17 +335,10 @@ def _write_bag(path: Path) -> Path:
 
 def test_replay_with_measurements_matches_node(tmp_path) -> None:
     pytest.importorskip("rclpy")
-    from node_harness import Harness, imu_msg, joint_msg, measurement_msg, odom_msg, params_from_file
+    from node_harness import Harness, params_from_file
     from rover_bag_factory import write_params
     from test_replay import read_bag
 
-    from terramech_ros.bag_reader import (
-        BagReader,
-        ImuSample,
-        JointStateSample,
-        OdometrySample,
-        WheelMeasurementSample,
-    )
     from terramech_ros.replay import replay
 
     bag = _write_bag(tmp_path / "bag")
@@ -360,20 +353,8 @@ def test_replay_with_measurements_matches_node(tmp_path) -> None:
 
     h = Harness(params_from_file(params))
     try:
-        n = 0
-        topics = {"joint_states": "/joint_states", "odom": "/odom", "imu": "/imu",
-                  "wheel_measurements": "/wheel_measurements"}
-        with BagReader(bag, topics) as rd:
-            for smp in rd.samples():
-                if isinstance(smp, JointStateSample):
-                    h.feed("joint_states", joint_msg(smp.stamp_ns, smp.names, smp.velocity, smp.effort))
-                    n += 1
-                elif isinstance(smp, OdometrySample):
-                    h.feed("odom", odom_msg(smp.stamp_ns, smp.vx, smp.vy, smp.wz))
-                elif isinstance(smp, ImuSample):
-                    h.feed("imu", imu_msg(smp.stamp_ns, smp.orientation, smp.linear_acceleration))
-                elif isinstance(smp, WheelMeasurementSample):
-                    h.feed("wheel_measurements", measurement_msg(smp.stamp_ns, smp.wheel, smp.sinkage_m, smp.load_n))
+        n = h.feed_bag(bag, {"joint_states": "/joint_states", "odom": "/odom", "imu": "/imu",
+                             "wheel_measurements": "/wheel_measurements"})
         h.drain(n)
         live = {w: list(h.out[f"state/{w}"]) for w in WHEELS}
     finally:

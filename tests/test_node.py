@@ -10,14 +10,13 @@ import math
 import os
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from node_harness import Harness, imu_msg, joint_msg, odom_msg, params_from_file  # noqa: E402
+from node_harness import Harness, imu_msg, joint_msg, odom_msg, params_from_file, read_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 GRANITE = params_from_file(ROOT / "config" / "granite.yaml")
@@ -265,14 +264,8 @@ def test_console_script_with_params_file(tmp_path) -> None:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     p = subprocess.Popen([exe, "--ros-args", "--params-file", str(ROOT / "config" / "granite.yaml")],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=tmp_path)
-    out = ""
     try:
-        end = time.monotonic() + 30
-        while time.monotonic() < end:
-            line = p.stdout.readline()
-            out += line
-            if "terramech node: wheels" in line:
-                break
+        out = read_until(p, "terramech node: wheels")
         assert "terramech node: wheels ['fl', 'fr', 'rl', 'rr']" in out
         p.send_signal(signal.SIGINT)
         assert p.wait(timeout=20) == 0

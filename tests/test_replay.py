@@ -280,23 +280,12 @@ def test_shipped_sample_bags_match_ground_truth(bag, tmp_path) -> None:
 def test_node_matches_replay(sample, replayed) -> None:
     """The node in an rclpy executor, fed the sample bag's messages, publishes the same numbers."""
     pytest.importorskip("rclpy")
-    from node_harness import Harness, imu_msg, joint_msg, odom_msg, params_from_file
-
-    from terramech_ros.bag_reader import BagReader, ImuSample, JointStateSample, OdometrySample
+    from node_harness import Harness, params_from_file
 
     bag, params = sample
     h = Harness(params_from_file(params))
     try:
-        n_joint = 0
-        with BagReader(bag, {"joint_states": "/joint_states", "odom": "/odom", "imu": "/imu"}) as rd:
-            for s in rd.samples():
-                if isinstance(s, JointStateSample):
-                    h.feed("joint_states", joint_msg(s.stamp_ns, s.names, s.velocity, s.effort))
-                    n_joint += 1
-                elif isinstance(s, OdometrySample):
-                    h.feed("odom", odom_msg(s.stamp_ns, s.vx, s.vy, s.wz))
-                elif isinstance(s, ImuSample):
-                    h.feed("imu", imu_msg(s.stamp_ns, s.orientation, s.linear_acceleration))
+        n_joint = h.feed_bag(bag, {"joint_states": "/joint_states", "odom": "/odom", "imu": "/imu"})
         h.drain(n_joint)
         live = {w: h.out[f"state/{w}"] for w in WHEELS}
         live_soil = list(h.out["soil"])
