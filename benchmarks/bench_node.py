@@ -106,14 +106,21 @@ def bench_node(n_wheels: int, seconds: float, reference: bool = False) -> dict[s
     with_soil: list[bool] = []  # the callback made an online estimator update (and published SoilEstimate)
     other: dict[str, list[float]] = {"odom": [], "imu": []}
     orig = node._on_joint
-    soil_log = node.pipeline._soil_log
+    orig_publish = node._publish
+    soil_out = [0]
+
+    def publish(res):  # the soil estimates a callback publishes (its estimator updates)
+        soil_out[0] += len(res.soil)
+        orig_publish(res)
+
+    node._publish = publish
 
     def timed(msg):
-        k = len(soil_log)
+        k = soil_out[0]
         t = time.perf_counter()
         orig(msg)
         durations.append(time.perf_counter() - t)
-        with_soil.append(len(soil_log) != k)
+        with_soil.append(soil_out[0] != k)
 
     def timed_other(name, fn):
         def cb(msg):
