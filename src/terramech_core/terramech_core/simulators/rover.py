@@ -39,6 +39,7 @@ from ..equilibrium import solve_equilibrium
 from ..params import Soil, Wheel
 from ..pressure_sinkage import pressure_coefficient
 from .fast_forces import FastForces
+from .noise import check_deviations, check_scale
 from .profiles import TrapezoidalProfile
 from .robots import RobotSpec
 
@@ -196,14 +197,11 @@ class RoverNoise:
     acceleration_mps2: float = 0.0
 
     def __post_init__(self) -> None:
-        for k, v in self.__dict__.items():
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"RoverNoise.{k} must be a finite standard deviation >= 0, got {v!r}")
+        check_deviations(self)
 
     @classmethod
     def typical(cls, scale: float = 1.0) -> RoverNoise:
-        if not (math.isfinite(scale) and scale >= 0):
-            raise ValueError(f"noise scale must be >= 0, got {scale!r}")
+        check_scale(scale)
         return cls(0.02 * scale, 0.05 * scale, 0.005 * scale, 0.002 * scale, 0.001 * scale, 0.05 * scale)
 
 

@@ -34,6 +34,7 @@ from ..kinematics import signed_slip, wheel_speed_for_slip
 from ..model import WheelSoilModel
 from ..params import Soil, Wheel
 from ..pressure_sinkage import pressure_coefficient
+from .noise import check_deviations, check_scale
 
 ArrayLike = float | np.ndarray
 
@@ -352,19 +353,13 @@ class SensorNoise:
     wheel_omega_radps: float = 0.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            val = getattr(self, f.name)
-            if not (np.isfinite(val) and val >= 0):
-                raise ValueError(
-                    f"SensorNoise.{f.name} must be a finite standard deviation >= 0, got {val!r}"
-                )
+        check_deviations(self)
 
     @classmethod
     def typical(cls, scale: float = 1.0) -> SensorNoise:
         """A lab testbed's order of magnitude: 6-axis F/T sensor, torque cell, string-pot sinkage,
         times ``scale`` (an assumption, not a measured spec)."""
-        if not (np.isfinite(scale) and scale >= 0):
-            raise ValueError(f"noise scale must be >= 0, got {scale!r}")
+        check_scale(scale)
         return cls(
             drawbar_pull_N=0.3 * scale,
             torque_Nm=0.01 * scale,
