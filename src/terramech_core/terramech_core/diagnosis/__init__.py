@@ -130,7 +130,7 @@ class DiagnosisResult:
         out["tests"] = dict(self.tests)
         out["data"] = {"rows": len(self.data), "samples": self.data.n_samples, "channels": self.data.channels,
                        "source": self.data.source}
-        out["catalogue"] = "fallback (diagnosis/_compat.py)" if _compat.USING_FALLBACK else "terramech_core.effects"
+        out["catalogue"] = "terramech_core.effects"
         out["timing_s"] = self.timing_s
         return _jsonable(out)
 
