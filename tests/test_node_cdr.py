@@ -391,8 +391,9 @@ def test_packed_layout_checked_at_start_and_typed_fallback(T, monkeypatch) -> No
         h.close()
 
 
-def test_node_starts_without_the_msg_files(monkeypatch) -> None:
-    """No .msg files for rosbags (RosbagsTypes fails): the node still starts, with typed messages."""
+def test_node_starts_without_a_rosbags_typestore(monkeypatch) -> None:
+    """No rosbags typestore (RosbagsTypes fails, e.g. on definitions it cannot parse): the node still
+    starts, with typed messages."""
     from pathlib import Path
 
     from node_harness import Harness, params_from_file
@@ -400,7 +401,7 @@ def test_node_starts_without_the_msg_files(monkeypatch) -> None:
     from terramech_ros import node as node_mod
 
     def missing(*_a, **_k):
-        raise RuntimeError("terramech_msgs .msg files not found (test)")
+        raise RuntimeError("cannot parse terramech_msgs/msg/WheelTerrainState (test)")
 
     monkeypatch.setattr(node_mod, "RosbagsTypes", missing)
     h = Harness(params_from_file(Path(__file__).resolve().parents[1] / "config" / "granite.yaml"))

@@ -30,8 +30,6 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Callable, Sequence
-from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,10 +37,13 @@ import numpy as np
 from terramech_core.kinematics import DRIVING, SKIDDING, STANDSTILL
 from terramech_core.pipeline import F_STANDSTILL, DiagnosticsRecord, SoilEstimateRecord, WheelStateBatch
 
+from .typestore import SOIL_ESTIMATE, WHEEL_MEASUREMENT, WHEEL_TERRAIN_STATE
+from .typestore import get_typestore as typestore  # rosbags typestore with terramech_msgs (cached)
+
 NS = 1_000_000_000
-WHEEL_STATE_TYPE = "terramech_msgs/msg/WheelTerrainState"
-SOIL_ESTIMATE_TYPE = "terramech_msgs/msg/SoilEstimate"
-WHEEL_MEASUREMENT_TYPE = "terramech_msgs/msg/WheelMeasurement"
+WHEEL_STATE_TYPE = WHEEL_TERRAIN_STATE
+SOIL_ESTIMATE_TYPE = SOIL_ESTIMATE
+WHEEL_MEASUREMENT_TYPE = WHEEL_MEASUREMENT
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
@@ -133,7 +134,7 @@ class RclpyTypes:
 
 
 class RosbagsTypes:
-    """rosbags message classes of a typestore (see :func:`typestore`)."""
+    """rosbags message classes of a typestore (default: :func:`terramech_ros.typestore.get_typestore`)."""
 
     def __init__(self, store: Any = None) -> None:
         self.store = store if store is not None else typestore()
@@ -263,55 +264,6 @@ def wheel_state_from_msg(msg: Any) -> dict[str, Any]:
     out["stamp_ns"] = stamp_ns(msg.header.stamp)
     out["frame_id"] = msg.header.frame_id
     return out
-
-
-# ------------------------------------------------------------------------------------------------
-# rosbags typestore with terramech_msgs
-# ------------------------------------------------------------------------------------------------
-def _msg_dirs() -> list[Path]:
-    here = Path(__file__).resolve()
-    dirs = [here.parents[2] / "terramech_msgs" / "msg"]  # source tree: src/terramech_ros/terramech_ros
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        dirs.append(Path(get_package_share_directory("terramech_msgs")) / "msg")
-    except Exception:  # noqa: BLE001 - no ament index (plain pip install)
-        pass
-    return dirs
-
-
-@lru_cache(maxsize=1)
-def typestore() -> Any:
-    """rosbags typestore: ROS 2 Jazzy types plus terramech_msgs (from terramech_ros.typestore when
-    available, else from the package's .msg files)."""
-    try:
-        from . import typestore as ts_module  # the simulators' module, when present
-
-        for name in ("get_typestore", "typestore", "make_typestore", "build_typestore"):
-            fn = getattr(ts_module, name, None)
-            if callable(fn):
-                store = fn()
-                if WHEEL_STATE_TYPE in store.types:
-                    return store
-        store = getattr(ts_module, "TYPESTORE", None)
-        if store is not None and WHEEL_STATE_TYPE in store.types:
-            return store
-    except ImportError:
-        pass
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict[str, Any] = {}
-    for d in _msg_dirs():
-        if (d / "WheelTerrainState.msg").exists():
-            for f in sorted(d.glob("*.msg")):
-                types.update(get_types_from_msg(f.read_text(), f"terramech_msgs/msg/{f.stem}"))
-            break
-    if not types:
-        raise RuntimeError("terramech_msgs .msg files not found (looked in "
-                           f"{[str(d) for d in _msg_dirs()]})")
-    store.register(types)
-    return store
 
 
 # ------------------------------------------------------------------------------------------------

@@ -182,7 +182,7 @@ class TerramechNode(Node):
             self._soil_encoder = SoilEstimateEncoder(self.base_frame, bag_types)
             problem = check_packed(self._packer, self._wrench_msgs, self._state_msgs, self.T.regime_unknown) \
                 or check_packed_soil(self._soil_encoder, self.T, self.base_frame)
-        except Exception as exc:  # noqa: BLE001 - e.g. the .msg files not found: typed messages still work
+        except Exception as exc:  # noqa: BLE001 - e.g. definitions rosbags cannot parse: typed messages still work
             problem = f"no packed message layout ({type(exc).__name__}: {exc})"
         self._packed = not problem
         if problem:
