@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .typestore import WHEEL_TERRAIN_STATE, get_typestore
+from .typestore import REGIME_DRIVING, REGIME_SKIDDING, REGIME_STANDSTILL, WHEEL_TERRAIN_STATE, get_typestore
 
 NS = 1_000_000_000
 STORAGES = ("mcap", "sqlite3")
@@ -47,8 +47,6 @@ WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
 STRING = "std_msgs/msg/String"
 
-# WheelTerrainState regime codes (terramech_msgs)
-REGIME_STANDSTILL, REGIME_DRIVING, REGIME_SKIDDING = 0, 1, 2
 
 
 class BagWriteError(RuntimeError):

@@ -37,7 +37,14 @@ import numpy as np
 from terramech_core.kinematics import DRIVING, SKIDDING, STANDSTILL
 from terramech_core.pipeline import F_STANDSTILL, DiagnosticsRecord, SoilEstimateRecord, WheelStateBatch
 
-from .typestore import SOIL_ESTIMATE, WHEEL_MEASUREMENT, WHEEL_TERRAIN_STATE
+from .typestore import (
+    REGIME_DRIVING,
+    REGIME_SKIDDING,
+    REGIME_STANDSTILL,
+    SOIL_ESTIMATE,
+    WHEEL_MEASUREMENT,
+    WHEEL_TERRAIN_STATE,
+)
 from .typestore import get_typestore as typestore  # rosbags typestore with terramech_msgs (cached)
 
 NS = 1_000_000_000
@@ -47,8 +54,6 @@ WHEEL_MEASUREMENT_TYPE = WHEEL_MEASUREMENT
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
-#: terramech_msgs/WheelTerrainState regime codes (kinematics uses DRIVING=1, SKIDDING=-1, STANDSTILL=0)
-REGIME_STANDSTILL, REGIME_DRIVING, REGIME_SKIDDING = 0, 1, 2
 
 
 def msg_regime(code: int, unknown: int | None = None) -> int:

@@ -20,6 +20,8 @@ MSG_NAMES = ("WheelTerrainState", "SoilEstimate", "WheelMeasurement")
 WHEEL_TERRAIN_STATE = "terramech_msgs/msg/WheelTerrainState"
 SOIL_ESTIMATE = "terramech_msgs/msg/SoilEstimate"
 WHEEL_MEASUREMENT = "terramech_msgs/msg/WheelMeasurement"
+#: WheelTerrainState regime codes (the .msg constants; kinematics uses DRIVING=1, SKIDDING=-1, STANDSTILL=0)
+REGIME_STANDSTILL, REGIME_DRIVING, REGIME_SKIDDING = 0, 1, 2
 
 #: verbatim copies of src/terramech_msgs/msg/*.msg (fallback when neither the installed package nor
 #: the source tree is found)
@@ -143,6 +145,9 @@ def message_class(msgtype: str) -> Any:
 __all__ = [
     "EMBEDDED_MSGS",
     "MSG_NAMES",
+    "REGIME_DRIVING",
+    "REGIME_SKIDDING",
+    "REGIME_STANDSTILL",
     "SOIL_ESTIMATE",
     "WHEEL_MEASUREMENT",
     "WHEEL_TERRAIN_STATE",
