@@ -132,18 +132,23 @@ def model_from_dict(data: dict[str, Any], path: str = "<dict>") -> WheelSoilMode
     return WheelSoilModel(wheel=wheel, soil=soil, options=options, effects=effects, meta=dict(meta))
 
 
-def load_model(path: str | Path) -> WheelSoilModel:
-    """Read a model file (YAML)."""
+def read_yaml(path: str | Path, what: str, error: type[Exception]) -> Any:
+    """The parsed YAML file ``path`` (a ``what`` file: model, params, robot); ``error`` naming the file
+    when it cannot be read or is not valid YAML (the readers of the project's YAML files share this)."""
     p = Path(path)
     try:
         text = p.read_text()
     except OSError as exc:
-        raise ModelFileError(f"cannot read model file {str(p)!r}: {exc.strerror}") from exc
+        raise error(f"cannot read {what} file {str(p)!r}: {exc.strerror}") from exc
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ModelFileError(f"{p}: not valid YAML: {exc}") from exc
-    return model_from_dict(data, str(p))
+        raise error(f"{p}: not valid YAML: {exc}") from exc
+
+
+def load_model(path: str | Path) -> WheelSoilModel:
+    """Read a model file (YAML)."""
+    return model_from_dict(read_yaml(path, "model", ModelFileError), str(Path(path)))
 
 
 def model_to_dict(model: WheelSoilModel) -> dict[str, Any]:

@@ -605,15 +605,10 @@ class PipelineConfig:
 def read_params_file(path: str | Path, node_name: str = "terramech_node") -> tuple[dict[str, Any], Path]:
     """The flat ``ros__parameters`` of ``node_name`` (merged over ``/**``) of a ROS 2 params file,
     and the file's directory (for relative paths)."""
-    import yaml
+    from .model_file import read_yaml
 
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise PipelineConfigError(f"cannot read params file {str(p)!r}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise PipelineConfigError(f"{p}: not valid YAML: {exc}") from exc
+    data = read_yaml(p, "params", PipelineConfigError)
     if not isinstance(data, dict):
         raise PipelineConfigError(f"{p}: a params file maps node names to {{ros__parameters: ...}}")
     merged: dict[str, Any] = {}

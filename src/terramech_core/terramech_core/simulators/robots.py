@@ -290,16 +290,9 @@ def robot_from_dict(data: dict[str, Any], path: str = "<dict>") -> RobotSpec:
 
 def load_robot(path: str | Path) -> RobotSpec:
     """Read a robot file (YAML)."""
-    import yaml
+    from ..model_file import read_yaml
 
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ValueError(f"cannot read robot file {str(p)!r}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{p}: not valid YAML: {exc}") from exc
-    return robot_from_dict(data, str(p))
+    return robot_from_dict(read_yaml(path, "robot", ValueError), str(Path(path)))
 
 
 def get_robot(name_or_path: str) -> RobotSpec:
